@@ -1,0 +1,20 @@
+"""jaxctrl: a JAX-native, differentiable, vectorised simulator and gain tuner for robot
+manipulator control, after the thesis "Neural network based non-linear control methods with
+observer design for robotic manipulators".
+
+Importing jaxctrl enables float64 (see `jaxctrl._config`).
+"""
+
+from . import _config  # noqa: F401  (enables x64 before anything is traced)
+from . import controllers as controllers
+from . import disturbances as disturbances
+from . import metrics as metrics
+from . import plants as plants
+from . import references as references
+from . import scenarios as scenarios
+from .friction import Friction as Friction
+from .scenarios import Scenario as Scenario
+from .simulate import Trajectory as Trajectory
+from .simulate import simulate as simulate
+
+__version__ = "0.1.0"

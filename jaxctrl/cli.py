@@ -1,0 +1,197 @@
+"""The `jaxctrl` command line.
+
+    jaxctrl list plants|scenarios|controllers
+    jaxctrl simulate [--scenario NAME] [--controller NAME] [--gain K=V[,V...] ...]
+                     [--t1 T] [--dt DT] [--solver S] [--save-every K] [--out DIR]
+
+`simulate` writes DIR/trajectory.npz, DIR/trajectory.csv, DIR/metrics.json and DIR/trajectory.png
+and prints a metrics table. Bad input gets one line naming what is valid and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, no traceback
+        raise _UsageError(message)
+
+
+def _enable_compilation_cache():
+    import jax
+
+    cache = os.environ.get("JAXCTRL_CACHE_DIR", str(Path.home() / ".cache" / "jaxctrl" / "xla"))
+    try:
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except Exception:  # an older jax without the persistent cache: run uncached
+        pass
+
+
+def _parse_gains(items):
+    gains = {}
+    for item in items or []:
+        if "=" not in item:
+            raise _UsageError(f"--gain expects NAME=VALUE[,VALUE...], got {item!r}")
+        name, _, text = item.partition("=")
+        try:
+            values = [float(v) for v in text.split(",")]
+        except ValueError:
+            raise _UsageError(f"--gain {name}: {text!r} is not a number or a comma list of numbers")
+        gains[name.strip()] = values[0] if len(values) == 1 else values
+    return gains
+
+
+def _build_parser():
+    from . import controllers, scenarios
+    from ._solvers import solver_names
+
+    parser = _Parser(prog="jaxctrl", description="Simulate and tune manipulator controllers.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    lst = sub.add_parser("list", help="list plants, scenarios or controllers")
+    lst.add_argument("what", choices=["plants", "scenarios", "controllers"])
+    sim = sub.add_parser("simulate", help="simulate a controller on a thesis scenario")
+    sim.add_argument("--scenario", default="two_link_ch3", choices=scenarios.names(), metavar="NAME",
+                     help=f"one of {', '.join(scenarios.names())} (default two_link_ch3)")
+    sim.add_argument("--controller", default="pid", choices=controllers.names(), metavar="NAME",
+                     help=f"one of {', '.join(controllers.names())} (default pid)")
+    sim.add_argument("--gain", action="append", metavar="K=V", help="override a gain, e.g. Kp=500 or Kp=500,300")
+    sim.add_argument("--t1", type=float, help="final time [s]")
+    sim.add_argument("--dt", type=float, help="step size [s]")
+    sim.add_argument("--solver", default="rk4", choices=solver_names(), metavar="S",
+                     help=f"one of {', '.join(solver_names())} (default rk4)")
+    sim.add_argument("--save-every", type=int, default=1, metavar="K", help="record every K-th step")
+    sim.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder")
+    return parser
+
+
+def _cmd_list(args):
+    from . import controllers, plants, scenarios
+
+    registry = {"plants": plants, "scenarios": scenarios, "controllers": controllers}[args.what]
+    for name in registry.names():
+        print(name)
+    return 0
+
+
+def _metrics_table(traj):
+    import numpy as np
+
+    from . import metrics
+
+    e, tau, ts = traj.error, traj.tau, traj.ts
+    rows = {
+        "ISE": metrics.ise(ts, e), "IATE": metrics.iate(ts, e), "ISTE": metrics.iste(ts, e),
+        "IST2E": metrics.ist2e(ts, e), "MSE": metrics.mse(ts, e),
+        "max|e|": np.max(np.abs(np.asarray(e)), axis=0),
+        "TV(tau)": metrics.total_variation(ts, tau), "||tau||2": metrics.input_2norm(ts, tau),
+    }
+    return {k: [float(v) for v in np.atleast_1d(np.asarray(val))] for k, val in rows.items()}
+
+
+def _write_outputs(out: Path, traj, table, info):
+    import numpy as np
+
+    out.mkdir(parents=True, exist_ok=True)
+    arrays = {k: np.asarray(getattr(traj, k)) for k in ("ts", "q", "qd", "q_ref", "qd_ref", "tau", "tau_d")}
+    for key, value in traj.outputs.items():
+        arrays[f"output_{key}"] = np.asarray(value)
+    np.savez(out / "trajectory.npz", **arrays)
+    n = arrays["q"].shape[1]
+    with open(out / "trajectory.csv", "w", newline="") as fh:
+        writer = csv.writer(fh)
+        cols = ["t"] + [f"{k}{i + 1}" for k in ("q", "qd", "q_ref", "tau", "tau_d") for i in range(n)]
+        writer.writerow(cols)
+        stacked = np.column_stack([arrays["ts"]] + [arrays[k] for k in ("q", "qd", "q_ref", "tau", "tau_d")])
+        writer.writerows(stacked.tolist())
+    with open(out / "metrics.json", "w") as fh:
+        json.dump({**info, "metrics": table}, fh, indent=2)
+    from .plotting import plot_trajectory
+
+    plot_trajectory(traj, out / "trajectory.png", title=f"{info['controller']} on {info['scenario']}")
+
+
+def _cmd_simulate(args):
+    import numpy as np
+
+    from . import controllers, scenarios
+    from .simulate import simulate
+
+    overrides = {k: getattr(args, k) for k in ("t1", "dt") if getattr(args, k) is not None}
+    scenario = scenarios.make(args.scenario, **overrides)
+    controller = controllers.make(args.controller, scenario.plant, **_parse_gains(args.gain))
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc="simulate", unit="%", delay=2.0, leave=False, file=sys.stderr)
+
+    def progress(fraction):
+        bar.update(int(round(100 * float(fraction))) - bar.n)
+
+    start = time.perf_counter()
+    traj = simulate(scenario, controller, solver=args.solver, save_every=args.save_every,
+                    progress=progress if args.solver in ("euler", "heun", "midpoint", "ralston", "rk4") else None)
+    traj.q.block_until_ready()
+    wall = time.perf_counter() - start
+    bar.close()
+    table = _metrics_table(traj)
+    status = int(traj.status)
+    info = dict(scenario=args.scenario, controller=args.controller, solver=args.solver,
+                t1=scenario.t1, dt=scenario.dt, n_steps=scenario.n_steps, status=status,
+                wall_s=wall, gains={k: np.asarray(v).tolist() for k, v in _gains_of(controller, args.controller).items()})
+    out = Path(args.out)
+    _write_outputs(out, traj, table, info)
+
+    n = len(table["ISE"])
+    print(f"{args.controller} on {args.scenario}: {scenario.n_steps} steps of {scenario.dt:g} s "
+          f"with {args.solver} in {wall:.2f} s (compile included), status {'ok' if status == 0 else status}")
+    header = f"{'metric':<10}" + "".join(f"{'joint ' + str(i + 1):>14}" for i in range(n))
+    print(header)
+    for key, values in table.items():
+        print(f"{key:<10}" + "".join(f"{v:>14.5g}" for v in values))
+    print(f"wrote {out}/trajectory.npz, trajectory.csv, metrics.json, trajectory.png")
+    return 0 if status == 0 else 1
+
+
+def _gains_of(controller, name):
+    from .controllers import gain_names
+
+    return {gain: getattr(controller, gain) for gain in gain_names(name)}
+
+
+def main(argv=None) -> int:
+    """Entry point of the `jaxctrl` console script."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        parser = _build_parser()
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help()
+            return 0
+        _enable_compilation_cache()
+        if args.command == "list":
+            return _cmd_list(args)
+        return _cmd_simulate(args)
+    except _UsageError as err:
+        print(f"jaxctrl: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as err:
+        print(f"jaxctrl: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""The controller interface (DESIGN.md): gains as fields, internal state threaded by the caller.
+
+    init(scenario)                                  -> state      (a pytree; () for none)
+    __call__(t, measurement, reference, state)      -> tau        (control torque, (n,))
+    state_derivative(t, measurement, reference, state) -> d state / dt
+    outputs(t, measurement, reference, state)       -> dict of extra signals for the Trajectory
+
+Integral terms, adaptation laws and observer states are ODE states integrated together with
+the plant by `jaxctrl.simulate`. A controller holds the *nominal* model it was designed on
+(`model`), so simulating it on a perturbed plant tests its robustness.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import NamedTuple
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._custom_types import Vector
+from ..plants import AbstractManipulator
+
+
+class Measurement(NamedTuple):
+    """What the controller sees of the plant: joint positions and velocities."""
+
+    q: Vector
+    qd: Vector
+
+
+class AbstractController(eqx.Module):
+    """Base class of every controller."""
+
+    model: eqx.AbstractVar[AbstractManipulator]
+
+    @abc.abstractmethod
+    def init(self, scenario):
+        """The initial controller state for `scenario`."""
+
+    @abc.abstractmethod
+    def __call__(self, t, measurement: Measurement, reference, state) -> Vector:
+        """The control torque tau."""
+
+    @abc.abstractmethod
+    def state_derivative(self, t, measurement: Measurement, reference, state):
+        """Time derivative of the controller state (same structure as `init`'s)."""
+
+    def outputs(self, t, measurement: Measurement, reference, state) -> dict:
+        """Extra signals recorded in the Trajectory (sliding variables, estimates, ...)."""
+        return {}
+
+
+def per_joint(owner: str, name: str, value, n: int):
+    """Broadcast a scalar or (n,) gain to an (n,) array, with a clear error otherwise."""
+    arr = jnp.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return jnp.full((n,), arr)
+    if arr.shape != (n,):
+        raise ValueError(
+            f"{owner}: gain '{name}' must be a scalar or have shape ({n},), got {arr.shape}"
+        )
+    return arr

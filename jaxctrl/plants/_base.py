@@ -1,0 +1,122 @@
+"""Plant abstractions.
+
+`AbstractPlant` is anything the closed loop can drive: a state pytree, its vector field under a
+joint torque, and the measured joint positions and velocities. `AbstractManipulator` is the
+rigid Euler-Lagrange arm of Eq. (1.18),
+
+    D(q) qdd + C(q, qd) qd + G(q) + F(qd) = tau,
+
+with the plant state (q, qd). In jaxctrl the torque disturbance tau_d is added to the input,
+tau = tau_control + tau_d (the convention of Eq. 3.24, "input torque disturbance").
+"""
+
+from __future__ import annotations
+
+import abc
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._custom_types import Matrix, Vector
+from .._linalg import solve_small
+from ..friction import Friction
+
+
+class AbstractPlant(eqx.Module):
+    """A controlled plant with `n_dof` actuated, measured joints.
+
+    Subclasses hold their physical parameters as array fields (so a batch of perturbed plants
+    is one `vmap`) and name them in `parameter_names`.
+    """
+
+    n_dof: eqx.AbstractVar[int]
+    parameter_names: eqx.AbstractClassVar[tuple[str, ...]]
+
+    @abc.abstractmethod
+    def initial_state(self, q0: Vector, qd0: Vector):
+        """The plant state pytree for joint positions q0 and velocities qd0."""
+
+    @abc.abstractmethod
+    def dynamics(self, t, state, tau: Vector):
+        """d state / dt under the total joint torque `tau` (control plus disturbance)."""
+
+    @abc.abstractmethod
+    def measure(self, state) -> tuple[Vector, Vector]:
+        """The joint positions and velocities (q, qd) of a plant state."""
+
+    @property
+    @abc.abstractmethod
+    def nominal_model(self) -> "AbstractManipulator":
+        """The rigid manipulator model that model-based controllers use for this plant."""
+
+
+class AbstractManipulator(AbstractPlant):
+    """A rigid n-DOF manipulator, Eq. (1.18); its state is the tuple (q, qd)."""
+
+    joint_friction: eqx.AbstractVar[Friction]
+
+    @abc.abstractmethod
+    def mass_matrix(self, q: Vector) -> Matrix:
+        """The inertia matrix D(q), symmetric positive definite."""
+
+    @abc.abstractmethod
+    def coriolis(self, q: Vector, qd: Vector) -> Matrix:
+        """The Coriolis/centrifugal matrix C(q, qd); the torque is C @ qd."""
+
+    @abc.abstractmethod
+    def gravity(self, q: Vector) -> Vector:
+        """The gravity torque G(q)."""
+
+    def potential_energy(self, q: Vector):
+        """Potential energy V(q) with G = dV/dq; not every printed model has one."""
+        raise NotImplementedError(f"{type(self).__name__} has no potential energy")
+
+    def friction(self, qd: Vector) -> Vector:
+        """The joint friction torque F(qd)."""
+        return self.joint_friction(qd)
+
+    def kinetic_energy(self, q: Vector, qd: Vector):
+        """T = qd^T D(q) qd / 2."""
+        return 0.5 * qd @ (self.mass_matrix(q) @ qd)
+
+    def energy(self, q: Vector, qd: Vector):
+        """Total mechanical energy T + V."""
+        return self.kinetic_energy(q, qd) + self.potential_energy(q)
+
+    def forward_dynamics(self, q: Vector, qd: Vector, tau: Vector) -> Vector:
+        """qdd = D(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd))."""
+        rhs = tau - self.coriolis(q, qd) @ qd - self.gravity(q) - self.friction(qd)
+        return solve_small(self.mass_matrix(q), rhs)
+
+    def initial_state(self, q0: Vector, qd0: Vector):
+        return (jnp.asarray(q0), jnp.asarray(qd0))
+
+    def dynamics(self, t, state, tau: Vector):
+        q, qd = state
+        return (qd, self.forward_dynamics(q, qd, tau))
+
+    def measure(self, state):
+        return state
+
+    @property
+    def nominal_model(self) -> "AbstractManipulator":
+        return self
+
+
+def make_friction(owner: str, friction, n_dof: int, default: Friction) -> Friction:
+    """Normalise a `friction=` argument: None -> the thesis default, False -> frictionless."""
+    if friction is None or friction is True:
+        return default
+    if friction is False:
+        return Friction.none(n_dof)
+    if isinstance(friction, Friction):
+        if jnp.shape(friction.viscous) != (n_dof,) or jnp.shape(friction.coulomb) != (n_dof,):
+            raise ValueError(
+                f"{owner}: parameter 'friction' must have {n_dof} viscous and coulomb "
+                f"coefficients, got shapes {jnp.shape(friction.viscous)} and "
+                f"{jnp.shape(friction.coulomb)}"
+            )
+        return friction
+    raise ValueError(
+        f"{owner}: parameter 'friction' must be a jaxctrl.Friction, True/None (thesis default) "
+        f"or False (frictionless), got {friction!r}"
+    )

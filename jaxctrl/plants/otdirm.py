@@ -1,0 +1,139 @@
+"""The 3-DOF overhead transmission line de-icing robot manipulator (OTDIRM), §4.2 and §4.5.
+
+Two models (NOTES.md, "OTDIRM"):
+
+`Otdirm`: the Lagrangian-consistent model that fits most printed entries of (4.58).
+Joint 1 revolute about the vertical axis, link 1 a horizontal offset L1 (a uniform rod turning
+about its end, I1 = m1 L1^2 / 3); joint 2 revolute about a horizontal axis at its end, pitching
+link 2 (length L2, mass m2 lumped at L2 / 2); joint 3 prismatic along the vertical at the tip of
+link 2, carrying m3 (q3 in metres). Positions
+
+    p2 = (r2 c1, r2 s1, (L2/2) s2),        r2 = L1 + (L2/2) c2
+    p3 = (r3 c1, r3 s1, L2 s2 + q3),       r3 = L1 + L2 c2
+
+gravity along -z; D, C, G by the autodiff Lagrangian builder. Then
+D11 = I1 + m2 (L1 + L2 c2/2)^2 + m3 (L1 + L2 c2)^2, D22 = m2 L2^2/4 + m3 L2^2, D23 = m3 L2 c2,
+D33 = m3, D12 = D13 = 0, V = (m2/2 + m3) g L2 s2 + m3 g q3.
+
+`OtdirmPublished`: (4.58) exactly as printed, with the undefined `L` in D11 read as L2. It is
+*not* a valid Euler-Lagrange model: D11 depends on q1, and D_dot - 2C is not skew-symmetric
+(C12 = 0, no centrifugal qd1^2 term on joint 2). It fails the SPD/skew/energy tests by design
+and is kept for side-by-side comparison with the thesis.
+
+Parameters (Table 4.8.1): m = 3, 2, 2.5 kg, L1 = 0.14, L2 = 0.32 m, g = 9.81; friction
+F = [20 qd1 + 0.8 sign(qd1), 4 qd2 + 0.16 sign(qd2), 4 qd3 + 0.16 sign(qd3)] (§4.5).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._custom_types import Array
+from .._validation import check_positive
+from ..friction import Friction
+from ._base import AbstractManipulator
+from ._lagrangian import AbstractLagrangianManipulator, point_mass_kinetic
+
+
+def _check_otdirm(owner, plant):
+    for name in ("m1", "m2", "m3", "L1", "L2"):
+        check_positive(owner, name, getattr(plant, name))
+
+
+class Otdirm(AbstractLagrangianManipulator):
+    """Lagrangian-consistent OTDIRM (NOTES.md reading of Eq. 4.58)."""
+
+    n_dof: ClassVar[int] = 3
+    parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")
+
+    m1: Array = eqx.field(converter=jnp.asarray)
+    m2: Array = eqx.field(converter=jnp.asarray)
+    m3: Array = eqx.field(converter=jnp.asarray)
+    L1: Array = eqx.field(converter=jnp.asarray)
+    L2: Array = eqx.field(converter=jnp.asarray)
+    g: Array = eqx.field(converter=jnp.asarray)
+    joint_friction: Friction
+    name: str = eqx.field(static=True, default="otdirm")
+
+    def __check_init__(self):
+        _check_otdirm("otdirm", self)
+
+    def _p2(self, q):
+        r2 = self.L1 + 0.5 * self.L2 * jnp.cos(q[1])
+        return jnp.stack([r2 * jnp.cos(q[0]), r2 * jnp.sin(q[0]), 0.5 * self.L2 * jnp.sin(q[1])])
+
+    def _p3(self, q):
+        r3 = self.L1 + self.L2 * jnp.cos(q[1])
+        return jnp.stack([r3 * jnp.cos(q[0]), r3 * jnp.sin(q[0]), self.L2 * jnp.sin(q[1]) + q[2]])
+
+    def lagrangian_kinetic_energy(self, q, qd):
+        inertia1 = self.m1 * self.L1**2 / 3
+        return (
+            0.5 * inertia1 * qd[0] ** 2
+            + point_mass_kinetic(self.m2, self._p2, q, qd)
+            + point_mass_kinetic(self.m3, self._p3, q, qd)
+        )
+
+    def potential_energy(self, q):
+        return self.g * (self.m2 * self._p2(q)[2] + self.m3 * self._p3(q)[2])
+
+
+class OtdirmPublished(AbstractManipulator):
+    """OTDIRM (4.58) as printed (undefined `L` read as L2); fails the SPD/skew tests."""
+
+    n_dof: ClassVar[int] = 3
+    parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")
+
+    m1: Array = eqx.field(converter=jnp.asarray)
+    m2: Array = eqx.field(converter=jnp.asarray)
+    m3: Array = eqx.field(converter=jnp.asarray)
+    L1: Array = eqx.field(converter=jnp.asarray)
+    L2: Array = eqx.field(converter=jnp.asarray)
+    g: Array = eqx.field(converter=jnp.asarray)
+    joint_friction: Friction
+    name: str = eqx.field(static=True, default="otdirm_published")
+
+    def __check_init__(self):
+        _check_otdirm("otdirm_published", self)
+
+    def mass_matrix(self, q):
+        m1, m2, m3, L1, L2 = self.m1, self.m2, self.m3, self.L1, self.L2
+        c1, s1, c2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1])
+        L = L2  # the printed D11 uses an undefined L
+        d11 = (
+            9 / 4 * m1 * L1
+            + m2 * (0.25 * c2 * L2 + L1**2 + L1 * L2 * (c1**2 - s1**2))
+            + m3 * (c2 * L - L2**2 + L2**2 + 2 * c2 * L1 * L2)
+        )
+        d22 = (0.25 * m2 * L2**2 + m3 * L2**2 + 4 / 3 * m1 * L1**2) * jnp.ones_like(c2)
+        d23 = m3 * c2 * L2
+        d33 = m3 * jnp.ones_like(c2)
+        z = jnp.zeros_like(c2)
+        return jnp.stack(
+            [jnp.stack([d11, z, z]), jnp.stack([z, d22, d23]), jnp.stack([z, d23, d33])]
+        )
+
+    def coriolis(self, q, qd):
+        m2, m3, L1, L2 = self.m2, self.m3, self.L1, self.L2
+        c1, s1, c2, s2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1]), jnp.sin(q[1])
+        c11 = -8 * m2 * L1 * L2 * c1 * s1 * qd[0] - (
+            0.5 * m2 * L2**2 * c2 * s2 + 2 * m3 * (L1 * L2 * s2 + L2**2 * c2 * s2)
+        ) * qd[1]
+        c22 = -m3 * L2 * s2 * qd[2]
+        c23 = -2 * m3 * L2 * s2 * qd[1]
+        c32 = -m3 * L2 * s2 * qd[1]
+        z = jnp.zeros_like(c11)
+        return jnp.stack(
+            [jnp.stack([c11, z, z]), jnp.stack([z, c22, c23]), jnp.stack([z, c32, z])]
+        )
+
+    def gravity(self, q):
+        m2, m3, L1, L2, g = self.m2, self.m3, self.L1, self.L2, self.g
+        c1, s1, c2, s2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1]), jnp.sin(q[1])
+        g1 = (0.5 * c1 * c2 * L2 + c1 * L1) * m2 * g
+        g2 = (-0.5 * s1 * s2 * L2 * m2 + c2 * L2 * m3) * g
+        g3 = m3 * g * jnp.ones_like(c1)
+        return jnp.stack([g1, g2, g3])

@@ -1,0 +1,207 @@
+"""The thesis's experiment set-ups by name: `names()` and `make(name, **overrides)`.
+
+A `Scenario` bundles plant, reference, disturbance, initial state and time grid. The thesis
+simulates 0..30 s at 1e-4 s; the defaults here are shorter (documented per scenario) so a run
+takes seconds; `make(name, t1=30.0, dt=1e-4)` gives the thesis's grid.
+
+| name             | plant               | reference              | disturbance                    | q0, qd0                   | t1, dt     |
+|------------------|---------------------|------------------------|--------------------------------|---------------------------|------------|
+| single_link_ch2  | single_link_flexible| unit step              | 10 % of 1 N m step at 1 s      | 0, 0                      | 5, 1e-3    |
+| two_link_ch3     | two_link            | [sin t, cos t]         | 10 % of 8000 N m step at 1 s   | [0, 1], [1, 0]            | 5, 1e-3    |
+| three_link_ch3   | three_link_planar   | §3.5 multi-sines       | 10 % of 8000 N m step at 1 s   | 0, 0                      | 5, 1e-3    |
+| otdirm_ch4_smc   | otdirm (g = 9.8)    | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [0, 1, 1], [1, 0, 0]      | 5, 1e-4    |
+| otdirm_ch4       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0           | 5, 1e-4    |
+| otdirm_ch5       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0 (NOTES 15)| 5, 1e-4    |
+| two_link_lab     | two_link_lab        | [sin t, cos t]         | [.5, .55] sin 5t               | [0, 1], [1, 0]            | 5, 1e-3    |
+
+Choices the thesis leaves open (NOTES.md items 10 and 15): the single link's maximum
+operating torque (1 N m here) and its unit-step reference; the 2-DOF arm's reference and initial
+state (those of §4.8.2); the step disturbances start at t_step = 1 s so that their rejection is
+visible; the 3-DOF arm uses the 2-DOF arm's 8000 N m maximum torque (its tables are the 2-DOF
+ones). The OTDIRM scenarios keep the thesis's 1e-4 s step because the thesis's SMC gains
+(K_w / phi ~ 1e4 to 1e5 per s) need it with RK4.
+
+Overrides: `disturbance` (None or False for none, an AbstractDisturbance, or a function of t),
+`disturbance_percent` (step scenarios), `friction` (False: frictionless, True: thesis default,
+or a `jaxctrl.Friction`), `t1`, `dt`, `q0`, `qd0`, `plant` (a plant or a plant name),
+`reference`, `plant_params` (a dict of plant parameter overrides).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from . import plants as _plants
+from ._custom_types import Array
+from ._validation import check_positive, check_unknown
+from .disturbances import (
+    AbstractDisturbance,
+    SinusoidalDisturbance,
+    StepDisturbance,
+    as_disturbance,
+)
+from .references import AbstractReference, Sinusoids, Step
+
+
+class Scenario(eqx.Module):
+    """One closed-loop experiment: plant, reference, disturbance, x0 and time grid."""
+
+    plant: _plants.AbstractPlant
+    reference: AbstractReference
+    disturbance: AbstractDisturbance
+    q0: Array
+    qd0: Array
+    t1: float = eqx.field(static=True)
+    dt: float = eqx.field(static=True)
+    t0: float = eqx.field(static=True, default=0.0)
+    name: str = eqx.field(static=True, default="custom")
+    max_torque: Optional[float] = eqx.field(static=True, default=None)
+
+    def __check_init__(self):
+        n = self.plant.n_dof
+        for label, value in (("q0", self.q0), ("qd0", self.qd0)):
+            if tuple(jnp.shape(value)) != (n,):
+                raise ValueError(
+                    f"scenario {self.name!r}: parameter '{label}' must have shape ({n},) for "
+                    f"plant {type(self.plant).__name__}, got {tuple(jnp.shape(value))}"
+                )
+        if self.reference.n_dof != n:
+            raise ValueError(
+                f"scenario {self.name!r}: parameter 'reference' has {self.reference.n_dof} "
+                f"joints, the plant has {n}"
+            )
+        check_positive(f"scenario {self.name!r}", "dt", self.dt)
+        if not (math.isfinite(self.t1) and self.t1 > self.t0):
+            raise ValueError(
+                f"scenario {self.name!r}: parameter 't1' must be finite and > t0 = {self.t0}, "
+                f"got {self.t1}"
+            )
+
+    @property
+    def n_dof(self) -> int:
+        return self.plant.n_dof
+
+    @property
+    def n_steps(self) -> int:
+        """Number of fixed steps of size dt in [t0, t1] (rounded to the nearest integer)."""
+        return max(1, int(round((self.t1 - self.t0) / self.dt)))
+
+
+_OTDIRM_REF = ("sin", "cos", "cos")
+_OTDIRM_DIST = (5.0, 0.5, 0.5)
+
+
+def _single_link_ch2():
+    return dict(plant="single_link_flexible", reference=Step((1.0,)), step_percent=10.0,
+                max_torque=1.0, q0=[0.0], qd0=[0.0], t1=5.0, dt=1e-3)
+
+
+def _two_link_ch3():
+    return dict(plant="two_link", reference=Sinusoids.sin_cos(["sin", "cos"]), step_percent=10.0,
+                max_torque=8000.0, q0=[0.0, 1.0], qd0=[1.0, 0.0], t1=5.0, dt=1e-3)
+
+
+def _three_link_ch3():
+    pi = np.pi
+    ref = Sinusoids(
+        amplitudes=[[0.09, 0.03], [0.07, 0.056], [0.12, 0.09]],
+        frequencies=[[pi, 14 * pi], [17 * pi, 9 * pi], [5 * pi, 2 * pi]],
+    )
+    return dict(plant="three_link_planar", reference=ref, step_percent=10.0, max_torque=8000.0,
+                q0=[0.0, 0.0, 0.0], qd0=[0.0, 0.0, 0.0], t1=5.0, dt=1e-3)
+
+
+def _otdirm(q0, qd0, **plant_params):
+    return dict(plant="otdirm", plant_params=plant_params,
+                reference=Sinusoids.sin_cos(_OTDIRM_REF),
+                disturbance=SinusoidalDisturbance(_OTDIRM_DIST, omega=5.0),
+                q0=q0, qd0=qd0, t1=5.0, dt=1e-4)
+
+
+def _two_link_lab():
+    return dict(plant="two_link_lab", reference=Sinusoids.sin_cos(["sin", "cos"]),
+                disturbance=SinusoidalDisturbance((0.5, 0.55), omega=5.0),
+                q0=[0.0, 1.0], qd0=[1.0, 0.0], t1=5.0, dt=1e-3)
+
+
+_REGISTRY: dict[str, Callable[[], dict]] = {
+    "single_link_ch2": _single_link_ch2,
+    "two_link_ch3": _two_link_ch3,
+    "three_link_ch3": _three_link_ch3,
+    "otdirm_ch4_smc": lambda: _otdirm([0.0, 1.0, 1.0], [1.0, 0.0, 0.0], g=9.8),
+    "otdirm_ch4": lambda: _otdirm([0.9, 0.1, 0.1], [0.0, 0.0, 0.0]),
+    "otdirm_ch5": lambda: _otdirm([0.9, 0.1, 0.1], [0.0, 0.0, 0.0]),
+    "two_link_lab": _two_link_lab,
+}
+
+_OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0", "qd0",
+              "plant", "reference", "plant_params")
+_STEP_T = 1.0  # s, onset of the step disturbances
+
+
+def names() -> list[str]:
+    """The registered scenario names."""
+    return list(_REGISTRY)
+
+
+def make(name: str, **overrides) -> Scenario:
+    """Build scenario `name` with its thesis set-up, changed by `overrides` (see module doc)."""
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown scenario {name!r}; valid scenarios are {names()}")
+    check_unknown(f"scenario {name!r}", overrides, _OVERRIDES)
+    spec = _REGISTRY[name]()
+    spec.update({k: v for k, v in overrides.items() if k != "plant_params"})
+    plant_params = dict(spec.get("plant_params", {}))
+    plant_params.update(overrides.get("plant_params", {}))
+    if "friction" in overrides:
+        plant_params["friction"] = overrides["friction"]
+
+    plant = spec["plant"]
+    if isinstance(plant, str):
+        if "friction" in plant_params and "friction" not in _plants.parameters(plant):
+            plant_params.pop("friction")  # the single link has only motor viscous friction
+        plant = _plants.make(plant, **plant_params)
+    elif not isinstance(plant, _plants.AbstractPlant):
+        raise ValueError(f"scenario {name!r}: parameter 'plant' must be a plant or a plant "
+                         f"name from {_plants.names()}, got {plant!r}")
+    n = plant.n_dof
+
+    max_torque = spec.get("max_torque")
+    if "disturbance" in overrides:
+        disturbance = as_disturbance(overrides["disturbance"])
+    elif "step_percent" in spec:
+        percent = spec.get("disturbance_percent", spec["step_percent"])
+        disturbance = StepDisturbance.percent_of_max(percent, max_torque, n, t_step=_STEP_T)
+    else:
+        disturbance = spec["disturbance"]
+    if "disturbance_percent" in overrides and "step_percent" not in spec:
+        raise ValueError(f"scenario {name!r}: 'disturbance_percent' applies only to the step "
+                         f"scenarios {[k for k in names() if 'step_percent' in _REGISTRY[k]()]}")
+
+    def vec(label, value):
+        arr = jnp.asarray(value, dtype=float)
+        if arr.shape != (n,):
+            raise ValueError(f"scenario {name!r}: parameter '{label}' must have shape ({n},), "
+                             f"got {arr.shape}")
+        return arr
+
+    for label in ("t1", "dt"):
+        value = spec[label]
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise ValueError(f"scenario {name!r}: parameter '{label}' must be a number, got {value!r}")
+    return Scenario(
+        plant=plant,
+        reference=spec["reference"],
+        disturbance=disturbance,
+        q0=vec("q0", spec["q0"]),
+        qd0=vec("qd0", spec["qd0"]),
+        t1=float(spec["t1"]),
+        dt=float(spec["dt"]),
+        name=name,
+        max_torque=max_torque,
+    )

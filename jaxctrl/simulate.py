@@ -1,0 +1,258 @@
+"""Closed-loop simulation: one pytree ODE (plant state, controller state) solved by diffrax.
+
+    d/dt (x, c) = ( f_plant(t, x, tau + tau_d(t)),  g_controller(t, y(x), r(t), c) )
+    tau = controller(t, y(x), r(t), c),   y(x) = (q, qd) measured,  r(t) = (q_d, qd_d, qdd_d)
+
+Fixed-step solvers (RK4 by default; Euler, Heun, Midpoint, Ralston) take steps of exactly
+`scenario.dt` with diffrax's solver step inside a `lax.scan` (engine "scan"): no while-loop or
+step-size bookkeeping per step, a static trip count, and reverse-mode gradients checkpointed at
+every saved sample (`jax.checkpoint` over each block of `save_every` steps). Engine
+"diffeqsolve" runs the same solver through `diffrax.diffeqsolve` with `ConstantStepSize` (the
+same numbers; tested). Adaptive solvers (Tsit5, Dopri5, Dopri8, Bosh3) use `diffeqsolve` with a
+PID step-size controller and save on the same grid.
+
+A failed solve is a result, not an exception: `Trajectory.status` is 0 on success, 1 when the
+state became non-finite, 2 when the adaptive solver hit `max_steps` or failed otherwise.
+
+Example:
+    >>> scn = jaxctrl.scenarios.make("two_link_ch3", t1=2.0)
+    >>> ctrl = jaxctrl.controllers.make("pid", scn.plant)
+    >>> traj = jaxctrl.simulate(scn, ctrl)
+    >>> traj.q.shape
+    (2001, 2)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable, Optional
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+
+from ._custom_types import Array
+from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS
+from ._validation import check_choice, check_positive
+from .controllers import AbstractController, Measurement
+from .scenarios import Scenario
+
+STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
+
+
+class Trajectory(eqx.Module):
+    """A closed-loop rollout sampled every `save_every` steps.
+
+    ts (T,); q, qd, q_ref, qd_ref, tau (control torque, disturbance excluded), tau_d (the
+    disturbance) all (T, n); `outputs`: the controller's extra signals, each (T, ...);
+    `controller_state`: its state pytree at the samples; `status`: 0 ok, 1 non-finite state,
+    2 solver failure.
+    """
+
+    ts: Array
+    q: Array
+    qd: Array
+    q_ref: Array
+    qd_ref: Array
+    tau: Array
+    tau_d: Array
+    outputs: dict
+    controller_state: object
+    status: Array
+
+    @property
+    def error(self) -> Array:
+        """Tracking error e = q_ref - q, (T, n)."""
+        return self.q_ref - self.q
+
+    @property
+    def ok(self) -> Array:
+        """True when the solve succeeded and stayed finite."""
+        return self.status == STATUS_OK
+
+
+@dataclasses.dataclass(frozen=True)
+class _Options:
+    solver: str
+    engine: str
+    save_every: int
+    rtol: float
+    atol: float
+    max_steps: int
+    progress: Optional[Callable[[float], None]]
+
+
+def _closed_loop(t, y, args):
+    scenario, controller = args
+    plant_state, ctrl_state = y
+    plant = scenario.plant
+    m = Measurement(*plant.measure(plant_state))
+    ref = scenario.reference(t)
+    tau = controller(t, m, ref, ctrl_state)
+    tau_d = scenario.disturbance(t, plant.n_dof)
+    d_plant = plant.dynamics(t, plant_state, tau + tau_d)
+    d_ctrl = controller.state_derivative(t, m, ref, ctrl_state)
+    return d_plant, d_ctrl
+
+
+def _sample(scenario, controller, t, y):
+    """Signals recorded at one saved time."""
+    plant_state, ctrl_state = y
+    m = Measurement(*scenario.plant.measure(plant_state))
+    ref = scenario.reference(t)
+    tau = controller(t, m, ref, ctrl_state)
+    return dict(
+        q=m.q, qd=m.qd, q_ref=ref.q, qd_ref=ref.qd, tau=tau,
+        tau_d=scenario.disturbance(t, scenario.n_dof),
+        outputs=controller.outputs(t, m, ref, ctrl_state),
+    )
+
+
+def _all_finite(tree):
+    leaves = [jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)]
+    return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
+
+
+def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress):
+    """Fixed steps with diffrax's solver step; returns the states at the n_saves + 1 samples."""
+    state0 = solver.init(term, t0, t0 + dt, y0, args)
+    dtype = jnp.result_type(*jax.tree_util.tree_leaves(y0))
+    dt_arr = jnp.asarray(dt, dtype=dtype)
+
+    def one_step(carry, _):
+        i, y, solver_state = carry
+        t = t0 + i.astype(dtype) * dt_arr
+        y1, _, _, solver_state, _ = solver.step(
+            term, t, t + dt_arr, y, args, solver_state, made_jump=False
+        )
+        return (i + 1, y1, solver_state), None
+
+    progress_stride = max(1, n_saves // 100)
+
+    @jax.checkpoint
+    def block(carry, k):
+        carry, _ = lax.scan(one_step, carry, None, length=save_every)
+        if progress is not None:
+            lax.cond(
+                (k + 1) % progress_stride == 0,
+                lambda: jax.debug.callback(progress, (k + 1) / n_saves, ordered=False),
+                lambda: None,
+            )
+        return carry, carry[1]
+
+    carry0 = (jnp.zeros((), dtype=jnp.int32), y0, state0)
+    _, ys = lax.scan(block, carry0, jnp.arange(n_saves))
+    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
+
+
+def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adaptive):
+    controller = (
+        diffrax.PIDController(rtol=options.rtol, atol=options.atol)
+        if adaptive
+        else diffrax.ConstantStepSize()
+    )
+    sol = diffrax.diffeqsolve(
+        term, solver, ts[0], ts[-1], dt, y0, args=args,
+        saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
+        max_steps=options.max_steps, throw=False,
+    )
+    failed = sol.result != diffrax.RESULTS.successful
+    return sol.ys, failed
+
+
+@eqx.filter_jit
+def _simulate(scenario: Scenario, controller: AbstractController, options: _Options):
+    n_steps = scenario.n_steps
+    n_saves = n_steps // options.save_every
+    dtype = jnp.result_type(scenario.q0)
+    t0 = jnp.asarray(scenario.t0, dtype=dtype)
+    dt = scenario.dt
+    ts = t0 + jnp.arange(n_saves + 1, dtype=dtype) * (dt * options.save_every)
+    y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
+    term = diffrax.ODETerm(_closed_loop)
+    args = (scenario, controller)
+    solver = SOLVERS[options.solver]()
+    failed = jnp.array(False)
+    if options.solver in FIXED_STEP and options.engine == "scan":
+        ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
+                           options.progress)
+    else:
+        ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options,
+                                          adaptive=options.solver in ADAPTIVE)
+    signals = jax.vmap(lambda t, y: _sample(scenario, controller, t, y))(ts, ys)
+    finite = _all_finite(ys) & _all_finite(signals["tau"])
+    status = jnp.where(failed, STATUS_SOLVER_FAILED, jnp.where(finite, STATUS_OK, STATUS_NONFINITE))
+    return Trajectory(
+        ts=ts, q=signals["q"], qd=signals["qd"], q_ref=signals["q_ref"], qd_ref=signals["qd_ref"],
+        tau=signals["tau"], tau_d=signals["tau_d"], outputs=signals["outputs"],
+        controller_state=ys[1], status=status.astype(jnp.int32),
+    )
+
+
+def _cast(tree, dtype):
+    def cast(x):
+        if eqx.is_array(x) and jnp.issubdtype(x.dtype, jnp.floating):
+            return x.astype(dtype)
+        return x
+
+    return jax.tree_util.tree_map(cast, tree)
+
+
+def simulate(
+    scenario: Scenario,
+    controller: AbstractController,
+    *,
+    solver: str = "rk4",
+    engine: str = "scan",
+    save_every: int = 1,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_steps: int = 1_000_000,
+    dtype=None,
+    progress: Optional[Callable[[float], None]] = None,
+) -> Trajectory:
+    """Simulate `controller` on `scenario` over [t0, t1]; returns a `Trajectory`.
+
+    solver: fixed step "rk4" (default), "euler", "heun", "midpoint", "ralston" at
+        `scenario.dt`; adaptive "tsit5", "dopri5", "dopri8", "bosh3" (PID step-size controller,
+        `rtol`, `atol`, initial step `scenario.dt`, at most `max_steps` steps).
+    engine: "scan" (fixed-step solvers stepped in `lax.scan`) or "diffeqsolve".
+    save_every: record every k-th step (the number of steps must be a multiple of k).
+    dtype: cast the scenario, controller and state to this floating dtype (e.g. float32).
+    progress: a function of the completed fraction, called about 100 times (engine "scan").
+
+    Works under `jax.jit`, `jax.vmap` (over gains, plants, disturbances) and `jax.grad`.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"simulate: parameter 'scenario' must be a jaxctrl Scenario, got {type(scenario).__name__}")
+    if not isinstance(controller, AbstractController):
+        raise ValueError(f"simulate: parameter 'controller' must be a jaxctrl controller, got {type(controller).__name__}")
+    check_choice("simulate", "solver", solver, SOLVERS)
+    check_choice("simulate", "engine", engine, ("scan", "diffeqsolve"))
+    if not isinstance(save_every, (int, np.integer)) or save_every < 1:
+        raise ValueError(f"simulate: parameter 'save_every' must be an integer >= 1, got {save_every!r}")
+    if scenario.n_steps % save_every != 0:
+        raise ValueError(
+            f"simulate: parameter 'save_every' ({save_every}) must divide the number of steps "
+            f"({scenario.n_steps} = (t1 - t0) / dt)"
+        )
+    check_positive("simulate", "rtol", rtol)
+    check_positive("simulate", "atol", atol)
+    if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+        raise ValueError(f"simulate: parameter 'max_steps' must be an integer >= 1, got {max_steps!r}")
+    model_dof = controller.model.n_dof
+    if model_dof != scenario.n_dof:
+        raise ValueError(
+            f"simulate: the controller was built for {model_dof} joints, the scenario's plant "
+            f"has {scenario.n_dof}"
+        )
+    if dtype is not None:
+        if not jnp.issubdtype(dtype, jnp.floating):
+            raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
+        scenario, controller = _cast((scenario, controller), dtype)
+    options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
+                       int(max_steps), progress)
+    return _simulate(scenario, controller, options)
