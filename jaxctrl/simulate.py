@@ -12,7 +12,7 @@ same numbers; tested). Adaptive solvers (Tsit5, Dopri5, Dopri8, Bosh3) use `diff
 PID step-size controller and save on the same grid.
 
 A failed solve is a result, not an exception: `Trajectory.status` is 0 on success, 1 when the
-state became non-finite, 2 when the adaptive solver hit `max_steps` or failed otherwise.
+state became non-finite or left the `divergence_bound` (|q| or |qd| > 1e6 by default), 2 when the adaptive solver hit `max_steps` or failed otherwise.
 
 Example:
     >>> scn = jaxctrl.scenarios.make("two_link_ch3", t1=2.0)
@@ -48,8 +48,8 @@ class Trajectory(eqx.Module):
 
     ts (T,); q, qd, q_ref, qd_ref, tau (control torque, disturbance excluded), tau_d (the
     disturbance) all (T, n); `outputs`: the controller's extra signals, each (T, ...);
-    `controller_state`: its state pytree at the samples; `status`: 0 ok, 1 non-finite state,
-    2 solver failure.
+    `controller_state`: its state pytree at the samples; `status`: 0 ok, 1 diverged
+    (non-finite, or |q|, |qd| beyond `divergence_bound`), 2 solver failure.
     """
 
     ts: Array
@@ -82,6 +82,7 @@ class _Options:
     rtol: float
     atol: float
     max_steps: int
+    divergence_bound: float
     progress: Optional[Callable[[float], None]]
 
 
@@ -163,8 +164,17 @@ def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adap
     return sol.ys, failed
 
 
+_TRACES = [0]
+
+
+def trace_count() -> int:
+    """How many times the simulation has been traced (compiled) in this process."""
+    return _TRACES[0]
+
+
 @eqx.filter_jit
 def _simulate(scenario: Scenario, controller: AbstractController, options: _Options):
+    _TRACES[0] += 1  # Python side effect: runs at trace time only
     n_steps = scenario.n_steps
     n_saves = n_steps // options.save_every
     dtype = jnp.result_type(scenario.q0)
@@ -183,7 +193,9 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
         ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options,
                                           adaptive=options.solver in ADAPTIVE)
     signals = jax.vmap(lambda t, y: _sample(scenario, controller, t, y))(ts, ys)
-    finite = _all_finite(ys) & _all_finite(signals["tau"])
+    bounded = (jnp.max(jnp.abs(signals["q"])) <= options.divergence_bound) & (
+        jnp.max(jnp.abs(signals["qd"])) <= options.divergence_bound)
+    finite = _all_finite(ys) & _all_finite(signals["tau"]) & bounded
     status = jnp.where(failed, STATUS_SOLVER_FAILED, jnp.where(finite, STATUS_OK, STATUS_NONFINITE))
     return Trajectory(
         ts=ts, q=signals["q"], qd=signals["qd"], q_ref=signals["q_ref"], qd_ref=signals["qd_ref"],
@@ -211,6 +223,7 @@ def simulate(
     rtol: float = 1e-8,
     atol: float = 1e-10,
     max_steps: int = 1_000_000,
+    divergence_bound: float = 1e6,
     dtype=None,
     progress: Optional[Callable[[float], None]] = None,
 ) -> Trajectory:
@@ -221,6 +234,7 @@ def simulate(
         `rtol`, `atol`, initial step `scenario.dt`, at most `max_steps` steps).
     engine: "scan" (fixed-step solvers stepped in `lax.scan`) or "diffeqsolve".
     save_every: record every k-th step (the number of steps must be a multiple of k).
+    divergence_bound: a rollout whose |q| or |qd| exceeds it is reported diverged (status 1).
     dtype: cast the scenario, controller and state to this floating dtype (e.g. float32).
     progress: a function of the completed fraction, called about 100 times (engine "scan").
 
@@ -241,6 +255,7 @@ def simulate(
         )
     check_positive("simulate", "rtol", rtol)
     check_positive("simulate", "atol", atol)
+    check_positive("simulate", "divergence_bound", divergence_bound)
     if not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
         raise ValueError(f"simulate: parameter 'max_steps' must be an integer >= 1, got {max_steps!r}")
     model_dof = controller.model.n_dof
@@ -254,5 +269,5 @@ def simulate(
             raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
         scenario, controller = _cast((scenario, controller), dtype)
     options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
-                       int(max_steps), progress)
+                       int(max_steps), float(divergence_bound), progress)
     return _simulate(scenario, controller, options)

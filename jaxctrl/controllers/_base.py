@@ -1,6 +1,6 @@
 """The controller interface (DESIGN.md): gains as fields, internal state threaded by the caller.
 
-    init(scenario)                                  -> state      (a pytree; () for none)
+    init(scenario)                                  -> state      (a pytree; `no_state` for none)
     __call__(t, measurement, reference, state)      -> tau        (control torque, (n,))
     state_derivative(t, measurement, reference, state) -> d state / dt
     outputs(t, measurement, reference, state)       -> dict of extra signals for the Trajectory
@@ -49,6 +49,12 @@ class AbstractController(eqx.Module):
     def outputs(self, t, measurement: Measurement, reference, state) -> dict:
         """Extra signals recorded in the Trajectory (sliding variables, estimates, ...)."""
         return {}
+
+
+def no_state(scenario):
+    """The state of a stateless controller: an empty array (diffrax's saving needs an array
+    leaf; an empty tuple breaks `diffeqsolve`'s checkpointed loop). Its derivative is itself."""
+    return jnp.zeros((0,), dtype=jnp.result_type(scenario.q0))
 
 
 def per_joint(owner: str, name: str, value, n: int):

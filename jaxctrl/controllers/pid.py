@@ -34,7 +34,7 @@ from typing import Optional
 from .._custom_types import Array
 from ..disturbances import AbstractDisturbance
 from ..plants import AbstractManipulator
-from ._base import AbstractController, Measurement
+from ._base import AbstractController, Measurement, no_state
 
 
 def computed_torque(model: AbstractManipulator, measurement: Measurement, qdd_command):
@@ -61,7 +61,7 @@ class PD(AbstractController):
     disturbance_feedforward: Optional[AbstractDisturbance] = None
 
     def init(self, scenario):
-        return ()
+        return no_state(scenario)
 
     def __call__(self, t, measurement, reference, state):
         e = reference.q - measurement.q
@@ -70,7 +70,7 @@ class PD(AbstractController):
         return tau + _feedforward(self.disturbance_feedforward, t, e.shape[0])
 
     def state_derivative(self, t, measurement, reference, state):
-        return ()
+        return state
 
 
 class PID(AbstractController):
@@ -105,10 +105,10 @@ class Zero(AbstractController):
     model: AbstractManipulator
 
     def init(self, scenario):
-        return ()
+        return no_state(scenario)
 
     def __call__(self, t, measurement, reference, state):
         return jnp.zeros_like(measurement.q)
 
     def state_derivative(self, t, measurement, reference, state):
-        return ()
+        return state
