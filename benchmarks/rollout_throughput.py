@@ -1,0 +1,167 @@
+"""Rollout throughput: jaxctrl (one rollout and vmapped batches) against SciPy and NumPy.
+
+The closed loop is the thesis's `two_link_ch3` (2-DOF arm (3.24), computed-torque PID (2.1)-(2.2),
+10 % step disturbance at 1 s, q_d = [sin t, cos t]) with RK4 at dt, each rollout reduced to its
+ISTE cost (samples every `--save-every` steps). Baselines written here for the same loop:
+- a SciPy `solve_ivp` (RK45) loop over rollouts, one at a time;
+- a NumPy batch-vectorised RK4 over all rollouts at once (the same steps as jaxctrl).
+Compile time is reported apart from run time (best of `--repeats`); ratios are taken in this run.
+
+    python benchmarks/rollout_throughput.py [--t1 1.0] [--dt 1e-3] [--sizes 1,16,256,1024,4096]
+                                           [--out benchmarks/results/rollout_throughput.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy.integrate
+
+import jaxctrl
+
+M1 = M2 = 10.0
+L1 = L2 = 0.5
+G = 9.8
+# 10 % of 8000 N m from t_step; off the time grid so that both integrators see the same stages
+STEP, T_STEP = 800.0, 1.0 + 1e-7
+
+
+def numpy_rhs(t, y, kp, ki, kd):
+    """Batched closed loop, y (N, 6) = [q, qd, z]; gains (N, 2)."""
+    q, qd, z = y[:, 0:2], y[:, 2:4], y[:, 4:6]
+    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    d11 = (M1 / 3 + M2) * L1**2 + M2 * L2**2 / 3 + M2 * L1 * L2 * c2
+    d12 = M2 * (L2**2 / 3 + 0.5 * L1 * L2 * c2)
+    d22 = np.full_like(c2, M2 * L2**2 / 3)
+    h = M2 * L1 * L2 * s2
+    cor = np.stack([(-h * qd[:, 0] - 0.5 * h * qd[:, 1]) * qd[:, 1], 0.5 * h * qd[:, 0] ** 2], axis=1)
+    c1, c12 = np.cos(q[:, 0]), np.cos(q[:, 0] + q[:, 1])
+    grav = np.stack([((0.5 * M1 + M2) * L1 * c1 + 0.5 * M2 * L2 * c12) * G, 0.5 * M2 * L2 * c12 * G], axis=1)
+    qr = np.array([np.sin(t), np.cos(t)]); qdr = np.array([np.cos(t), -np.sin(t)])
+    e, ed = qr - q, qdr - qd
+    v = -qr + kp * e + ki * z + kd * ed  # qdd_d = -q_d for [sin, cos]
+    tau = np.stack([d11 * v[:, 0] + d12 * v[:, 1], d12 * v[:, 0] + d22 * v[:, 1]], axis=1) + cor + grav
+    rhs = tau + (STEP if t >= T_STEP else 0.0) - cor - grav
+    det = d11 * d22 - d12 * d12
+    qdd = np.stack([d22 * rhs[:, 0] - d12 * rhs[:, 1], d11 * rhs[:, 1] - d12 * rhs[:, 0]], axis=1) / det[:, None]
+    return np.concatenate([qd, qdd, e], axis=1)
+
+
+def numpy_rk4_costs(kp, ki, kd, t1, dt, save_every):
+    n_steps = int(round(t1 / dt))
+    y = np.zeros((kp.shape[0], 6)); y[:, 1] = 1.0; y[:, 2] = 1.0
+    samples = [np.array([0.0, 1.0]) - y[:, 0:2]]
+    for i in range(n_steps):
+        t = i * dt
+        k1 = numpy_rhs(t, y, kp, ki, kd)
+        k2 = numpy_rhs(t + dt / 2, y + dt / 2 * k1, kp, ki, kd)
+        k3 = numpy_rhs(t + dt / 2, y + dt / 2 * k2, kp, ki, kd)
+        k4 = numpy_rhs(t + dt, y + dt * k3, kp, ki, kd)
+        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if (i + 1) % save_every == 0:
+            tt = (i + 1) * dt
+            samples.append(np.array([np.sin(tt), np.cos(tt)]) - y[:, 0:2])
+    e = np.stack(samples)  # (T, N, 2)
+    ts = np.arange(e.shape[0]) * dt * save_every
+    w = (ts[:, None, None] * e**2)
+    return np.sum(0.5 * np.diff(ts)[:, None, None] * (w[1:] + w[:-1]), axis=(0, 2))
+
+
+def scipy_cost(kp, ki, kd, t1, dt, save_every):
+    ts = np.arange(int(round(t1 / dt)) // save_every + 1) * dt * save_every
+    def rhs(t, y):
+        return numpy_rhs(t, y[None], kp[None], ki[None], kd[None])[0]
+    sol = scipy.integrate.solve_ivp(rhs, (0, t1), np.array([0, 1, 1, 0, 0, 0.0]), t_eval=ts,
+                                    rtol=1e-8, atol=1e-10, max_step=dt * 10)
+    e = np.stack([np.sin(ts), np.cos(ts)], 1) - sol.y[0:2].T
+    w = ts[:, None] * e**2
+    return float(np.sum(0.5 * np.diff(ts)[:, None] * (w[1:] + w[:-1])))
+
+
+def jax_cost_fn(scenario, save_every):
+    def cost(kp, ki, kd):
+        ctrl = jaxctrl.controllers.PID(model=scenario.plant, Kp=kp, Ki=ki, Kd=kd)
+        traj = jaxctrl.simulate(scenario, ctrl, save_every=save_every)
+        return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
+    return cost
+
+
+def best_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter(); out = fn(); jax.block_until_ready(out)
+        times.append(time.perf_counter() - start)
+    return min(times), out
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--t1", type=float, default=1.0)
+    parser.add_argument("--dt", type=float, default=1e-3)
+    parser.add_argument("--save-every", type=int, default=10)
+    parser.add_argument("--sizes", default="1,16,256,1024,4096")
+    parser.add_argument("--scipy-rollouts", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--out", default="benchmarks/results/rollout_throughput.json")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    n_steps = int(round(args.t1 / args.dt))
+    step = jaxctrl.disturbances.StepDisturbance([STEP, STEP], t_step=T_STEP)
+    scenario = jaxctrl.scenarios.make("two_link_ch3", t1=args.t1, dt=args.dt, disturbance=step)
+    cost = jax_cost_fn(scenario, args.save_every)
+    rng = np.random.default_rng(0)
+    results = dict(benchmark="rollout_throughput", scenario="two_link_ch3", controller="pid",
+                   solver="rk4", t1=args.t1, dt=args.dt, n_steps=n_steps, save_every=args.save_every,
+                   machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
+                                jax=jax.__version__, devices=[str(d) for d in jax.devices()]),
+                   sizes={})
+
+    # SciPy solve_ivp, one rollout at a time
+    start = time.perf_counter()
+    for _ in range(args.scipy_rollouts):
+        scipy_cost(np.array([814.9, 380.2]), np.array([631.5, 427.6]), np.array([745.1, 169.7]),
+                   args.t1, args.dt, args.save_every)
+    scipy_per_rollout = (time.perf_counter() - start) / args.scipy_rollouts
+    results["scipy_solve_ivp_rollouts_per_s"] = 1.0 / scipy_per_rollout
+
+    for n in sizes:
+        kp = rng.uniform(300, 900, (n, 2)); ki = rng.uniform(100, 700, (n, 2)); kd = rng.uniform(50, 700, (n, 2))
+        jkp, jki, jkd = (jnp.asarray(x) for x in (kp, ki, kd))
+        batched = jax.jit(jax.vmap(cost))
+        start = time.perf_counter()
+        compiled = batched.lower(jkp, jki, jkd).compile()
+        compile_s = time.perf_counter() - start
+        run_s, jax_costs = best_time(lambda: compiled(jkp, jki, jkd), args.repeats)
+        np_s, np_costs = best_time(lambda: numpy_rk4_costs(kp, ki, kd, args.t1, args.dt, args.save_every),
+                                   1 if n >= 1024 else args.repeats)
+        agree = float(np.max(np.abs(np.asarray(jax_costs) - np_costs) / np.maximum(np.abs(np_costs), 1e-300)))
+        row = dict(
+            compile_s=compile_s, jaxctrl_run_s=run_s, numpy_rk4_run_s=np_s,
+            jaxctrl_rollouts_per_s=n / run_s, numpy_rk4_rollouts_per_s=n / np_s,
+            scipy_rollouts_per_s=1.0 / scipy_per_rollout,
+            jaxctrl_particle_steps_per_s=n * n_steps / run_s,
+            numpy_rk4_particle_steps_per_s=n * n_steps / np_s,
+            ratio_vs_numpy_rk4=np_s / run_s, ratio_vs_scipy=(n * scipy_per_rollout) / run_s,
+            max_rel_cost_difference_vs_numpy=agree,
+        )
+        results["sizes"][str(n)] = row
+        print(f"N={n:5d}  compile {compile_s:6.2f} s  run {run_s:8.4f} s  "
+              f"{row['jaxctrl_particle_steps_per_s'] / 1e6:7.2f} M particle-steps/s  "
+              f"(NumPy RK4 {row['numpy_rk4_particle_steps_per_s'] / 1e6:6.2f} M, x{row['ratio_vs_numpy_rk4']:.2f}; "
+              f"SciPy x{row['ratio_vs_scipy']:.0f})  cost agreement {agree:.1e}")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2))
+    print(f"SciPy solve_ivp: {1 / scipy_per_rollout:.2f} rollouts/s; wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

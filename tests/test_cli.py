@@ -1,0 +1,55 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from jaxctrl.cli import main
+
+
+def test_list(capsys):
+    assert main(["list", "scenarios"]) == 0
+    assert "otdirm_ch4" in capsys.readouterr().out.split()
+    assert main(["list", "controllers"]) == 0
+    assert "pid" in capsys.readouterr().out.split()
+
+
+def test_simulate_writes_outputs(tmp_path, capsys):
+    out = tmp_path / "run"
+    rc = main(["simulate", "--scenario", "two_link_lab", "--controller", "pid", "--gain", "Kp=400,300",
+               "--t1", "0.5", "--dt", "1e-3", "--out", str(out)])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "ISTE" in printed and "joint 2" in printed
+    data = np.load(out / "trajectory.npz")
+    assert data["q"].shape == (501, 2) and data["tau"].shape == (501, 2)
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["gains"]["Kp"] == [400.0, 300.0]
+    assert len(metrics["metrics"]["ISTE"]) == 2 and metrics["status"] == 0
+    header = (out / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t,q1,q2,qd1")
+    assert (out / "trajectory.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["simulate", "--scenario", "nope"], "invalid choice"),
+    (["simulate", "--controller", "lqr"], "invalid choice"),
+    (["simulate", "--gain", "Kp"], "NAME=VALUE"),
+    (["simulate", "--gain", "Kp=fast"], "not a number"),
+    (["simulate", "--gain", "Kq=1"], "valid parameters"),
+    (["simulate", "--t1", "-2"], "'t1'"),
+    (["simulate", "--dt", "abc"], "invalid float"),
+    (["simulate", "--save-every", "7", "--t1", "1"], "'save_every'"),
+    (["list", "robots"], "invalid choice"),
+])
+def test_bad_input_is_one_line_exit_2(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
+
+
+def test_console_script_entry_point(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "jaxctrl.cli", "simulate", "--scenario", "nope"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "valid" not in proc.stdout and "invalid choice" in proc.stderr
