@@ -56,11 +56,22 @@ def test_unknown_plant_and_parameter():
         jaxctrl.Friction(viscous=[-1.0, 0.0], coulomb=[0.0, 0.0])
 
 
-def _skew_defect(plant, q, qd):
-    """max |(D_dot - 2C) + (D_dot - 2C)^T| with D_dot = dD/dq . qd by forward mode."""
+@jax.jit
+def _skew_defect_jit(plant, q, qd):
     _, d_dot = jax.jvp(plant.mass_matrix, (q,), (qd,))
     n_mat = d_dot - 2 * plant.coriolis(q, qd)
-    return float(jnp.max(jnp.abs(n_mat + n_mat.T)))
+    return jnp.max(jnp.abs(n_mat + n_mat.T))
+
+
+def _skew_defect(plant, q, qd):
+    """max |(D_dot - 2C) + (D_dot - 2C)^T| with D_dot = dD/dq . qd by forward mode."""
+    return float(_skew_defect_jit(plant, q, qd))
+
+
+@jax.jit
+def _mass_and_eigs(plant, q):
+    D = plant.mass_matrix(q)
+    return D, jnp.linalg.eigvalsh(D)
 
 
 @pytest.mark.parametrize("name", MANIPULATORS)
@@ -70,9 +81,9 @@ def test_mass_matrix_spd_and_skew_symmetry(name, q, qd):
     plant = jaxctrl.plants.make(name)
     n = plant.n_dof
     q, qd = _vec(q, n), _vec(qd, n)
-    D = plant.mass_matrix(q)
+    D, eigs = _mass_and_eigs(plant, q)
     np.testing.assert_allclose(D, D.T, atol=1e-14)
-    assert float(jnp.min(jnp.linalg.eigvalsh(D))) > 0
+    assert float(jnp.min(eigs)) > 0
     assert _skew_defect(plant, q, qd) < 1e-10
 
 
@@ -89,14 +100,17 @@ def test_otdirm_published_fails_the_identities_as_documented():
 def test_two_link_equals_its_lagrangian_twin():
     hand = jaxctrl.plants.make("two_link")
     twin = PlanarChain(masses=[10.0, 10.0], lengths=[0.5, 0.5], g=9.8)
-    key = jax.random.key(0)
-    for k in jax.random.split(key, 20):
-        q, qd = jnp.split(jax.random.uniform(k, (4,), minval=-3, maxval=3), 2)
-        np.testing.assert_allclose(hand.mass_matrix(q), twin.mass_matrix(q), atol=1e-12, rtol=0)
-        np.testing.assert_allclose(hand.coriolis(q, qd) @ qd, twin.coriolis(q, qd) @ qd, atol=1e-12, rtol=0)
-        np.testing.assert_allclose(hand.coriolis(q, qd), twin.coriolis(q, qd), atol=1e-12, rtol=0)
-        np.testing.assert_allclose(hand.gravity(q), twin.gravity(q), atol=1e-12, rtol=0)
-        np.testing.assert_allclose(hand.potential_energy(q), twin.potential_energy(q), atol=1e-12)
+    @jax.jit
+    @jax.vmap
+    def terms(plant, x):
+        q, qd = x[:2], x[2:]
+        return (plant.mass_matrix(q), plant.coriolis(q, qd), plant.gravity(q),
+                plant.potential_energy(q))
+
+    xs = jax.random.uniform(jax.random.key(0), (200, 4), minval=-3, maxval=3)
+    batch = lambda p: jax.tree_util.tree_map(lambda a: jnp.broadcast_to(a, (200,) + a.shape), p)
+    for a, b in zip(terms(batch(hand), xs), terms(batch(twin), xs)):
+        np.testing.assert_allclose(a, b, atol=1e-12, rtol=0)
 
 
 def test_two_link_matches_printed_equation_3_24():
