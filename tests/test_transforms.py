@@ -1,0 +1,76 @@
+"""Every plant and controller under jit, vmap and grad; every fixed-step solver converges."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl.controllers import Measurement
+from jaxctrl.disturbances import SinusoidalDisturbance
+
+
+@pytest.mark.parametrize("name", jaxctrl.plants.names())
+def test_plant_dynamics_jit_vmap_grad(name):
+    plant = jaxctrl.plants.make(name)
+    n = plant.n_dof
+    q = jnp.linspace(0.1, 0.5, n)
+    state = plant.initial_state(q, 0.3 * jnp.ones(n))
+    f = jax.jit(lambda p, s, tau: p.dynamics(0.0, s, tau))
+    out = f(plant, state, jnp.ones(n))
+    batched = jax.vmap(lambda s: f(plant, s, jnp.ones(n)))(
+        jax.tree_util.tree_map(lambda a: jnp.stack([a, 2 * a, 3 * a]), state))
+    for a, b in zip(jax.tree_util.tree_leaves(out), jax.tree_util.tree_leaves(batched)):
+        np.testing.assert_allclose(a, b[0], rtol=1e-12)
+    param = plant.parameter_names[0]
+    def accel_norm(value):
+        p = eqx.tree_at(lambda m: getattr(m, param), plant, value)
+        return sum(jnp.sum(x**2) for x in jax.tree_util.tree_leaves(p.dynamics(0.0, state, jnp.ones(n))))
+    g = jax.grad(accel_norm)(getattr(plant, param))
+    assert np.all(np.isfinite(np.asarray(g))) and np.any(np.asarray(g) != 0)
+
+
+@pytest.mark.parametrize("name", ["zero", "pd", "pid"])
+def test_controllers_jit_vmap_grad(name):
+    scn = jaxctrl.scenarios.make("otdirm_ch4", t1=0.2, dt=1e-3)
+    ctrl = jaxctrl.controllers.make(name, scn.plant)
+    m = Measurement(scn.q0, scn.qd0)
+    ref = scn.reference(0.1)
+    state = ctrl.init(scn)
+    tau = jax.jit(lambda c: c(0.1, m, ref, state))(ctrl)
+    assert tau.shape == (3,)
+    if name == "zero":
+        return
+    gains = jnp.stack([ctrl.Kp, 2 * ctrl.Kp])
+    batch = jax.vmap(lambda kp: eqx.tree_at(lambda c: c.Kp, ctrl, kp)(0.1, m, ref, state))(gains)
+    np.testing.assert_allclose(batch[0], tau)
+    def cost(kp):
+        c = eqx.tree_at(lambda c: c.Kp, ctrl, kp)
+        tr = jaxctrl.simulate(scn, c, save_every=10)
+        return jnp.sum(jaxctrl.metrics.iste(tr.ts, tr.error))
+    g = jax.grad(cost)(ctrl.Kp)
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_vmap_over_disturbance_amplitudes():
+    base = jaxctrl.scenarios.make("two_link_lab", t1=0.5)
+    ctrl = jaxctrl.controllers.make("pid", base.plant)
+    def final_error(amplitude):
+        scn = eqx.tree_at(lambda s: s.disturbance, base, SinusoidalDisturbance(amplitude, 5.0))
+        return jnp.max(jnp.abs(jaxctrl.simulate(scn, ctrl, save_every=10).error))
+    amps = jnp.array([[0.0, 0.0], [0.5, 0.55], [2.0, 2.2]])
+    errs = jax.vmap(final_error)(amps)
+    assert errs.shape == (3,) and float(errs[0]) < float(errs[1]) < float(errs[2])
+    np.testing.assert_allclose(errs[1], final_error(amps[1]), rtol=1e-12)
+
+
+@pytest.mark.parametrize("solver,order", [("euler", 1), ("heun", 2), ("midpoint", 2), ("ralston", 2), ("rk4", 4)])
+def test_fixed_step_solvers_converge_at_their_order(solver, order):
+    scn = lambda dt: jaxctrl.scenarios.make("two_link_lab", t1=0.4, dt=dt, friction=False)
+    ctrl = jaxctrl.controllers.make("pd", scn(1e-3).plant)
+    exact = jaxctrl.simulate(scn(1e-3), ctrl, solver="dopri8", rtol=1e-12, atol=1e-12).q[-1]
+    errs = [float(jnp.max(jnp.abs(jaxctrl.simulate(scn(dt), ctrl, solver=solver).q[-1] - exact)))
+            for dt in (4e-3, 2e-3)]
+    observed = np.log2(errs[0] / errs[1])
+    assert abs(observed - order) < 0.35, (errs, observed)
