@@ -32,6 +32,7 @@ L1 = L2 = 0.5
 G = 9.8
 # 10 % of 8000 N m from t_step; off the time grid so that both integrators see the same stages
 STEP, T_STEP = 800.0, 1.0 + 1e-7
+Q0 = (0.2, 0.8)  # off the reference (q_d(0) = [0, 1]) so that the cost is not round-off
 
 
 def numpy_rhs(t, y, kp, ki, kd):
@@ -57,7 +58,7 @@ def numpy_rhs(t, y, kp, ki, kd):
 
 def numpy_rk4_costs(kp, ki, kd, t1, dt, save_every):
     n_steps = int(round(t1 / dt))
-    y = np.zeros((kp.shape[0], 6)); y[:, 1] = 1.0; y[:, 2] = 1.0
+    y = np.zeros((kp.shape[0], 6)); y[:, 0:2] = Q0; y[:, 2] = 1.0
     samples = [np.array([0.0, 1.0]) - y[:, 0:2]]
     for i in range(n_steps):
         t = i * dt
@@ -79,7 +80,7 @@ def scipy_cost(kp, ki, kd, t1, dt, save_every):
     ts = np.arange(int(round(t1 / dt)) // save_every + 1) * dt * save_every
     def rhs(t, y):
         return numpy_rhs(t, y[None], kp[None], ki[None], kd[None])[0]
-    sol = scipy.integrate.solve_ivp(rhs, (0, t1), np.array([0, 1, 1, 0, 0, 0.0]), t_eval=ts,
+    sol = scipy.integrate.solve_ivp(rhs, (0, t1), np.array([*Q0, 1, 0, 0, 0.0]), t_eval=ts,
                                     rtol=1e-8, atol=1e-10, max_step=dt * 10)
     e = np.stack([np.sin(ts), np.cos(ts)], 1) - sol.y[0:2].T
     w = ts[:, None] * e**2
@@ -115,7 +116,8 @@ def main():
     sizes = [int(s) for s in args.sizes.split(",")]
     n_steps = int(round(args.t1 / args.dt))
     step = jaxctrl.disturbances.StepDisturbance([STEP, STEP], t_step=T_STEP)
-    scenario = jaxctrl.scenarios.make("two_link_ch3", t1=args.t1, dt=args.dt, disturbance=step)
+    scenario = jaxctrl.scenarios.make("two_link_ch3", t1=args.t1, dt=args.dt, disturbance=step,
+                                        q0=list(Q0))
     cost = jax_cost_fn(scenario, args.save_every)
     rng = np.random.default_rng(0)
     results = dict(benchmark="rollout_throughput", scenario="two_link_ch3", controller="pid",

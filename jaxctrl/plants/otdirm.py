@@ -38,16 +38,8 @@ from ._base import AbstractManipulator
 from ._lagrangian import AbstractLagrangianManipulator, point_mass_kinetic
 
 
-def _check_otdirm(owner, plant):
-    for name in ("m1", "m2", "m3", "L1", "L2"):
-        check_positive(owner, name, getattr(plant, name))
-
-
-class Otdirm(AbstractLagrangianManipulator):
-    """Lagrangian-consistent OTDIRM (NOTES.md reading of Eq. 4.58)."""
-
-    n_dof: ClassVar[int] = 3
-    parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")
+class _OtdirmParameters(AbstractManipulator):
+    """The OTDIRM's parameters (Table 4.8.1), shared by both readings of (4.58)."""
 
     m1: Array = eqx.field(converter=jnp.asarray)
     m2: Array = eqx.field(converter=jnp.asarray)
@@ -56,10 +48,19 @@ class Otdirm(AbstractLagrangianManipulator):
     L2: Array = eqx.field(converter=jnp.asarray)
     g: Array = eqx.field(converter=jnp.asarray)
     joint_friction: Friction
-    name: str = eqx.field(static=True, default="otdirm")
+    name: eqx.AbstractVar[str]
 
     def __check_init__(self):
-        _check_otdirm("otdirm", self)
+        for name in ("m1", "m2", "m3", "L1", "L2"):
+            check_positive(self.name, name, getattr(self, name))
+
+
+class Otdirm(AbstractLagrangianManipulator, _OtdirmParameters):
+    """Lagrangian-consistent OTDIRM (NOTES.md reading of Eq. 4.58)."""
+
+    n_dof: ClassVar[int] = 3
+    parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")
+    name: str = eqx.field(static=True, default="otdirm")
 
     def _p2(self, q):
         r2 = self.L1 + 0.5 * self.L2 * jnp.cos(q[1])
@@ -81,23 +82,12 @@ class Otdirm(AbstractLagrangianManipulator):
         return self.g * (self.m2 * self._p2(q)[2] + self.m3 * self._p3(q)[2])
 
 
-class OtdirmPublished(AbstractManipulator):
+class OtdirmPublished(_OtdirmParameters):
     """OTDIRM (4.58) as printed (undefined `L` read as L2); fails the SPD/skew tests."""
 
     n_dof: ClassVar[int] = 3
     parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")
-
-    m1: Array = eqx.field(converter=jnp.asarray)
-    m2: Array = eqx.field(converter=jnp.asarray)
-    m3: Array = eqx.field(converter=jnp.asarray)
-    L1: Array = eqx.field(converter=jnp.asarray)
-    L2: Array = eqx.field(converter=jnp.asarray)
-    g: Array = eqx.field(converter=jnp.asarray)
-    joint_friction: Friction
     name: str = eqx.field(static=True, default="otdirm_published")
-
-    def __check_init__(self):
-        _check_otdirm("otdirm_published", self)
 
     def mass_matrix(self, q):
         m1, m2, m3, L1, L2 = self.m1, self.m2, self.m3, self.L1, self.L2

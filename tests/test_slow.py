@@ -1,0 +1,46 @@
+"""Long checks: `python -m pytest -m slow`."""
+
+import time
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["otdirm_ch4", "three_link_ch3", "two_link_lab"])
+def test_thesis_grid_30s_at_1e4(name):
+    """The thesis's 0..30 s grid at 1e-4 s (300 001 samples) stays affordable and bounded."""
+    scn = jaxctrl.scenarios.make(name, t1=30.0, dt=1e-4)
+    ctrl = jaxctrl.controllers.make("pid", scn.plant)
+    start = time.perf_counter()
+    traj = jaxctrl.simulate(scn, ctrl)
+    traj.q.block_until_ready()
+    assert time.perf_counter() - start < 120
+    assert traj.q.shape == (300_001, scn.n_dof) and int(traj.status) == 0
+    tail = np.asarray(traj.error)[-60_000:]
+    assert np.max(np.abs(tail)) < 0.5
+    # the 2-norm of input depends on the grid (NOTES item 9): 10x the samples ~ sqrt(10)x
+    coarse = jaxctrl.simulate(scn, ctrl, save_every=10)
+    ratio = np.asarray(jaxctrl.metrics.input_2norm(traj.ts, traj.tau) /
+                       jaxctrl.metrics.input_2norm(coarse.ts, coarse.tau))
+    np.testing.assert_allclose(ratio, np.sqrt(10), rtol=0.05)
+
+
+@pytest.mark.slow
+def test_energy_conserved_over_30s_otdirm():
+    plant = jaxctrl.plants.make("otdirm", friction=False)
+    scn = jaxctrl.Scenario(plant=plant, reference=jaxctrl.references.Sinusoids.sin_cos(["sin", "cos", "cos"]),
+                           disturbance=jaxctrl.disturbances.NoDisturbance(), q0=jnp.array([0.3, 0.5, 0.1]),
+                           qd0=jnp.array([1.0, -0.5, 0.2]), t1=30.0, dt=1e-2)
+    traj = jaxctrl.simulate(scn, jaxctrl.controllers.make("zero", plant), solver="dopri8",
+                            rtol=1e-13, atol=1e-13, save_every=10)
+    energy = np.asarray(jax_energy(plant, traj))
+    assert np.max(np.abs(energy - energy[0])) / abs(energy[0]) < 1e-7
+
+
+def jax_energy(plant, traj):
+    import jax
+    return jax.vmap(plant.energy)(traj.q, traj.qd)
