@@ -85,6 +85,13 @@ def test_mass_matrix_spd_and_skew_symmetry(name, q, qd):
     np.testing.assert_allclose(D, D.T, atol=1e-14)
     assert float(jnp.min(eigs)) > 0
     assert _skew_defect(plant, q, qd) < 1e-10
+    np.testing.assert_allclose(_coriolis_pair(plant, q, qd)[0], _coriolis_pair(plant, q, qd)[1],
+                               atol=1e-12)
+
+
+@jax.jit
+def _coriolis_pair(plant, q, qd):
+    return plant.coriolis_torque(q, qd), plant.coriolis(q, qd) @ qd
 
 
 def test_otdirm_published_fails_the_identities_as_documented():

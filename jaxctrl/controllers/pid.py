@@ -42,7 +42,7 @@ def computed_torque(model: AbstractManipulator, measurement: Measurement, qdd_co
     q, qd = measurement
     return (
         model.mass_matrix(q) @ qdd_command
-        + model.coriolis(q, qd) @ qd
+        + model.coriolis_torque(q, qd)
         + model.gravity(q)
         + model.friction(qd)
     )

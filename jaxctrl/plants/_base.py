@@ -66,6 +66,10 @@ class AbstractManipulator(AbstractPlant):
     def gravity(self, q: Vector) -> Vector:
         """The gravity torque G(q)."""
 
+    def coriolis_torque(self, q: Vector, qd: Vector) -> Vector:
+        """The Coriolis/centrifugal torque C(q, qd) qd."""
+        return self.coriolis(q, qd) @ qd
+
     def potential_energy(self, q: Vector):
         """Potential energy V(q) with G = dV/dq; not every printed model has one."""
         raise NotImplementedError(f"{type(self).__name__} has no potential energy")
@@ -84,7 +88,7 @@ class AbstractManipulator(AbstractPlant):
 
     def forward_dynamics(self, q: Vector, qd: Vector, tau: Vector) -> Vector:
         """qdd = D(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd))."""
-        rhs = tau - self.coriolis(q, qd) @ qd - self.gravity(q) - self.friction(qd)
+        rhs = tau - self.coriolis_torque(q, qd) - self.gravity(q) - self.friction(qd)
         return solve_small(self.mass_matrix(q), rhs)
 
     def initial_state(self, q0: Vector, qd0: Vector):

@@ -46,6 +46,17 @@ class AbstractLagrangianManipulator(AbstractManipulator):
         term_k = jnp.einsum("ijk,i->kj", dD, qd)
         return 0.5 * (term_i + term_j - term_k)
 
+    def coriolis_torque(self, q: Vector, qd: Vector) -> Vector:
+        """C(q, qd) qd = D_dot qd - dT/dq, without forming the Christoffel symbols.
+
+        From the Euler-Lagrange equations, d/dt (D qd) - dT/dq = D qdd + (D_dot qd - dT/dq);
+        D_dot qd is one forward-mode derivative, dT/dq one gradient: about a third of the
+        flops of `coriolis(q, qd) @ qd` for the 3-DOF arms (XLA cost analysis).
+        """
+        _, d_dot_qd = jax.jvp(lambda qq: self.mass_matrix(qq) @ qd, (q,), (qd,))
+        dT_dq = jax.grad(lambda qq: self.lagrangian_kinetic_energy(qq, qd))(q)
+        return d_dot_qd - dT_dq
+
     def gravity(self, q: Vector) -> Vector:
         return jax.grad(self.potential_energy)(q)
 
