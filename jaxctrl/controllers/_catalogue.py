@@ -1,0 +1,145 @@
+"""The registered controllers: gains, thesis defaults and builders (see each class's docstring).
+
+Thesis defaults by plant (the plant the thesis tuned the controller on):
+- pid: Table 3.4.2 (two_link), Table 3.5.1 (three_link_planar), ISTE, 10 % disturbance.
+- smc: §4.5 on the OTDIRM (K_w = 931.51, lambda = 156, phi = 0.1); Tables 3.4.3 / 3.5.2 (10 %) on
+  the 2- and 3-DOF arms (K_w = 315.7, lambda = 9.25, phi = 1: the tanh(s) of (2.23)).
+- smcb: Tables 3.4.4 / 3.5.3 (10 %): K_w = 589.03, lambda = 870.44, phi = 0.0842.
+- pidsmcb: Tables 3.4.5 / 3.5.4 (10 %).
+- bsmc: §4.8.1 on the OTDIRM (lambda1 = 60, K_w = 540, phi = 0.004); §4.8.2 on the lab arm
+  (6.5042, 1, 0.322); Table 2.7.4 (10 %) on the single link (4.32, 257.25, 0.033).
+- ibsmc: §4.12 (lambda1 = 100, lambda2 = 20, K_w = 970, phi = 0.004).
+- tsmc: §5.5 (lambda = 200, Omega1/Omega2 = 5/3, K_w = 440, phi = 0.1).
+- btsmc: §5.9 (lambda1 = 980, lambda2 = 100, 5/3, K_w = 440, phi = 0.1).
+- ibtsmc: §5.13 (lambda1 = 980, lambda2 = 100, lambda3 = 540, 5/3, K_w = 440, phi = 0.01).
+Elsewhere the generic defaults below; they stabilise every registered plant without disturbance
+(tested on every scenario).
+"""
+
+from __future__ import annotations
+
+from .pid import PD, PID, Zero
+from ._registry import ControllerSpec
+from .smc import SlidingModeController
+from .surfaces import (BacksteppingSurface, BacksteppingTerminalSurface,
+                       IntegralBacksteppingSurface, LinearSurface, PIDSurface, TerminalSurface)
+from .switching import SWITCHING
+
+_OTDIRM = ("otdirm", "otdirm_published")
+
+
+def _for(plants, gains):
+    return {p: dict(gains) for p in plants}
+
+
+def _terminal_ratio(owner, gains):
+    import numpy as np
+
+    from .._validation import is_concrete
+
+    if is_concrete(gains["omega1"]):
+        a = np.asarray(gains["omega1"]) / np.asarray(gains["omega2"])
+        if not np.all((a > 1) & (a < 2)):
+            raise ValueError(f"controller {owner!r}: gains 'omega1'/'omega2' must satisfy "
+                             f"1 < omega1/omega2 < 2 (the terminal surfaces' range), got {a.tolist()}")
+
+
+def _smc_builder(surface_fn, owner):
+    def build(model, g, o):
+        surface = surface_fn(g, o)
+        return SlidingModeController(model=model, surface=surface, K_w=g["K_w"], phi=g["phi"],
+                                     switching=o["switching"])
+    return build
+
+
+def _terminal(g, o):
+    _terminal_ratio("tsmc", g)
+    return TerminalSurface(lam=g["lam"], omega1=g["omega1"], omega2=g["omega2"], form=o["surface"])
+
+
+def _btsmc(g, o):
+    _terminal_ratio("btsmc", g)
+    return BacksteppingTerminalSurface(lam1=g["lam1"], lam2=g["lam2"], omega1=g["omega1"],
+                                       omega2=g["omega2"], pinv_eps=o["pinv_eps"],
+                                       joint_wise=o["joint_wise"])
+
+
+def _ibtsmc(g, o):
+    _terminal_ratio("ibtsmc", g)
+    return BacksteppingTerminalSurface(lam1=g["lam1"], lam2=g["lam2"], lam3=g["lam3"],
+                                       omega1=g["omega1"], omega2=g["omega2"],
+                                       pinv_eps=o["pinv_eps"], joint_wise=o["joint_wise"])
+
+
+_SW = dict(switching="tanh")
+_SW_CHOICE = dict(switching=SWITCHING)
+_PINV = dict(pinv_eps=1e-6, joint_wise=False)
+_TERMINAL = dict(omega1=5.0, omega2=3.0)
+
+CATALOGUE: dict[str, ControllerSpec] = {
+    "zero": ControllerSpec(gains=(), build=lambda m, g, o: Zero(model=m), generic={}),
+    "pd": ControllerSpec(
+        gains=("Kp", "Kd"), generic=dict(Kp=100.0, Kd=20.0),
+        options=dict(disturbance_feedforward=None),
+        build=lambda m, g, o: PD(model=m, disturbance_feedforward=o["disturbance_feedforward"], **g)),
+    "pid": ControllerSpec(
+        gains=("Kp", "Ki", "Kd"), generic=dict(Kp=300.0, Ki=1000.0, Kd=30.0),
+        thesis={"two_link": dict(Kp=[814.9, 380.2], Ki=[631.5, 427.6], Kd=[745.1, 169.7]),
+                "three_link_planar": dict(Kp=[627.3, 380.2, 516.2], Ki=[631.5, 427.6, 520.4],
+                                          Kd=[745.1, 169.7, 871.2])},
+        options=dict(disturbance_feedforward=None), nonnegative=("Ki",),
+        build=lambda m, g, o: PID(model=m, disturbance_feedforward=o["disturbance_feedforward"], **g)),
+    "smc": ControllerSpec(
+        gains=("lam", "K_w", "phi"), generic=dict(lam=10.0, K_w=50.0, phi=0.1),
+        thesis={**_for(_OTDIRM, dict(lam=156.0, K_w=931.51, phi=0.1)),
+                **_for(("two_link", "three_link_planar"), dict(lam=9.25, K_w=315.7, phi=1.0))},
+        options=_SW, choices=_SW_CHOICE,
+        build=_smc_builder(lambda g, o: LinearSurface(lam=g["lam"]), "smc")),
+    "smcb": ControllerSpec(
+        gains=("lam", "K_w", "phi"), generic=dict(lam=10.0, K_w=50.0, phi=0.05),
+        thesis=_for(("two_link", "three_link_planar"), dict(lam=870.44, K_w=589.03, phi=0.0842)),
+        options=_SW, choices=_SW_CHOICE,
+        build=_smc_builder(lambda g, o: LinearSurface(lam=g["lam"]), "smcb")),
+    "bsmc": ControllerSpec(
+        gains=("lam1", "K_w", "phi"), generic=dict(lam1=10.0, K_w=50.0, phi=0.05),
+        thesis={**_for(_OTDIRM, dict(lam1=60.0, K_w=540.0, phi=0.004)),
+                "two_link_lab": dict(lam1=6.5042, K_w=1.0, phi=0.322),
+                **_for(("single_link_rigid", "single_link_flexible"),
+                       dict(lam1=4.32, K_w=257.25, phi=0.033))},
+        options=_SW, choices=_SW_CHOICE,
+        build=_smc_builder(lambda g, o: BacksteppingSurface(lam1=g["lam1"]), "bsmc")),
+    "pidsmcb": ControllerSpec(
+        gains=("Kp", "Ki", "Kd", "K_w", "phi"),
+        generic=dict(Kp=100.0, Ki=100.0, Kd=10.0, K_w=50.0, phi=0.5),
+        thesis={"two_link": dict(Kp=[734.5, 747.2], Ki=[780.2, 786.4], Kd=[461.3, 106.1],
+                                 K_w=992.9, phi=0.1709),
+                "three_link_planar": dict(Kp=[734.5, 747.2, 814.9], Ki=[780.2, 786.4, 631.5],
+                                          Kd=[461.3, 106.1, 745.1], K_w=992.9, phi=0.1709)},
+        options=_SW, choices=_SW_CHOICE, nonnegative=("Ki",),
+        build=_smc_builder(lambda g, o: PIDSurface(Kp=g["Kp"], Ki=g["Ki"], Kd=g["Kd"]), "pidsmcb")),
+    "ibsmc": ControllerSpec(
+        gains=("lam1", "lam2", "K_w", "phi"), generic=dict(lam1=10.0, lam2=5.0, K_w=50.0, phi=0.05),
+        thesis=_for(_OTDIRM, dict(lam1=100.0, lam2=20.0, K_w=970.0, phi=0.004)),
+        options={**_SW, **_PINV}, choices=_SW_CHOICE,
+        build=_smc_builder(lambda g, o: IntegralBacksteppingSurface(
+            lam1=g["lam1"], lam2=g["lam2"], pinv_eps=o["pinv_eps"], joint_wise=o["joint_wise"]),
+            "ibsmc")),
+    "tsmc": ControllerSpec(
+        gains=("lam", "omega1", "omega2", "K_w", "phi"),
+        generic=dict(lam=10.0, **_TERMINAL, K_w=50.0, phi=0.1),
+        thesis=_for(_OTDIRM, dict(lam=200.0, **_TERMINAL, K_w=440.0, phi=0.1)),
+        options={**_SW, "surface": "nonsingular"},
+        choices={**_SW_CHOICE, "surface": ("nonsingular", "printed")},
+        build=_smc_builder(_terminal, "tsmc")),
+    "btsmc": ControllerSpec(
+        gains=("lam1", "lam2", "omega1", "omega2", "K_w", "phi"),
+        generic=dict(lam1=10.0, lam2=10.0, **_TERMINAL, K_w=50.0, phi=0.1),
+        thesis=_for(_OTDIRM, dict(lam1=980.0, lam2=100.0, **_TERMINAL, K_w=440.0, phi=0.1)),
+        options={**_SW, **_PINV}, choices=_SW_CHOICE, build=_smc_builder(_btsmc, "btsmc")),
+    "ibtsmc": ControllerSpec(
+        gains=("lam1", "lam2", "lam3", "omega1", "omega2", "K_w", "phi"),
+        generic=dict(lam1=10.0, lam2=10.0, lam3=5.0, **_TERMINAL, K_w=50.0, phi=0.1),
+        thesis=_for(_OTDIRM, dict(lam1=980.0, lam2=100.0, lam3=540.0, **_TERMINAL, K_w=440.0,
+                                  phi=0.01)),
+        options={**_SW, **_PINV}, choices=_SW_CHOICE, build=_smc_builder(_ibtsmc, "ibtsmc")),
+}
