@@ -20,6 +20,9 @@ from .pid import PID as PID
 from .pid import Zero as Zero
 from .pid import computed_torque as computed_torque
 from .smc import SlidingModeController as SlidingModeController
+from .neural import NeuralSlidingModeController as NeuralSlidingModeController
+from .observer import NNAO as NNAO
+from .observer import Observed as Observed
 from . import surfaces as surfaces
 from .powers import sig_power as sig_power
 from .switching import switch as switch

@@ -18,6 +18,9 @@ Elsewhere the generic defaults below; they stabilise every registered plant with
 
 from __future__ import annotations
 
+from ..networks import RBFLayer
+from .neural import NeuralSlidingModeController
+from .observer import NNAO, Observed
 from .pid import PD, PID, Zero
 from ._registry import ControllerSpec
 from .smc import SlidingModeController
@@ -143,3 +146,87 @@ CATALOGUE: dict[str, ControllerSpec] = {
                                   phi=0.01)),
         options={**_SW, **_PINV}, choices=_SW_CHOICE, build=_smc_builder(_ibtsmc, "ibtsmc")),
 }
+
+
+# --- RBF neural-network variants (Ch 4-5) and their observer-based forms ----------------------
+# The surface gains, K_w and phi are the model-based controller's (the thesis reuses them);
+# k1 = 10 (> 2, Theorem 4.3.1), B = 50, 7 RBF neurons, chosen here (NOTES item 7).
+_NN = dict(k1=10.0, B=50.0)
+# Observer (NNAO): Lambda1 = Lambda3 = 200 (Lambda2 = 4e4), B_o = 100, filter omega_f = 2000 rad/s:
+# with 20/20 the OTDIRM's joint-1 friction (20 qd1 on D11 ~ 0.1) leaves p_tilde ~ 2 rad/s.
+_NNAO = dict(Lambda1=200.0, Lambda3=200.0, B_o=100.0, omega_f=2000.0)
+_NN_OPTIONS = dict(switching="tanh", include_tau0=False, adapt=True, neurons=7)
+# phi_twice=False: the printed s_hat = s / phi then tanh(s_hat / phi) (4.40), (4.43) gives a loop
+# gain ~ K_w / phi^2 (6e4 per s with BSMC's phi = 0.004) that the 1e-4 s grid cannot resolve
+# (the rollout diverges); `phi_twice=True` selects the printed form (NOTES item 4).
+_NNAO_OPTIONS = dict(_NN_OPTIONS, observer_form="realisable", phi_twice=False, observer_neurons=7)
+
+_SURFACES = {
+    "smc": (lambda g, o: LinearSurface(lam=g["lam"]), ("lam",)),
+    "bsmc": (lambda g, o: BacksteppingSurface(lam1=g["lam1"]), ("lam1",)),
+    "ibsmc": (lambda g, o: IntegralBacksteppingSurface(lam1=g["lam1"], lam2=g["lam2"]), ("lam1", "lam2")),
+    "tsmc": (lambda g, o: TerminalSurface(lam=g["lam"], omega1=g["omega1"], omega2=g["omega2"],
+                                          form=o.get("surface", "nonsingular")),
+             ("lam", "omega1", "omega2")),
+    "btsmc": (_btsmc, ("lam1", "lam2", "omega1", "omega2")),
+    "ibtsmc": (_ibtsmc, ("lam1", "lam2", "lam3", "omega1", "omega2")),
+}
+
+
+def _neural_law(model, surface, g, o, phi_twice):
+    n = model.n_dof
+    return NeuralSlidingModeController(
+        model=model, surface=surface, network=RBFLayer.diagonal_grid(5 * n, m=o["neurons"]),
+        K_w=g["K_w"], phi=g["phi"], k1=g["k1"], B=g["B"], switching=o["switching"],
+        include_tau0=o["include_tau0"], adapt=o["adapt"], phi_twice=phi_twice)
+
+
+def _neural_builder(base):
+    surface_fn, _ = _SURFACES[base]
+
+    def build(model, g, o):
+        if base.endswith("tsmc"):
+            _terminal_ratio("nn" + base, g)
+        return _neural_law(model, surface_fn(g, {**_PINV, **o}), g, o, phi_twice=False)
+    return build
+
+
+def _observer_builder(base):
+    surface_fn, _ = _SURFACES[base]
+
+    def build(model, g, o):
+        if base.endswith("tsmc"):
+            _terminal_ratio("nnao" + base, g)
+        law = _neural_law(model, surface_fn(g, {**_PINV, **o}), g, o, phi_twice=o["phi_twice"])
+        n = model.n_dof
+        observer = NNAO(model=model, network=RBFLayer.diagonal_grid(2 * n, m=o["observer_neurons"]),
+                        Lambda1=g["Lambda1"], Lambda3=g["Lambda3"], B_o=g["B_o"],
+                        omega_f=g["omega_f"], form=o["observer_form"], adapt=o["adapt"])
+        return Observed.compose(law, observer)
+    return build
+
+
+def _variant_specs():
+    specs = {}
+    for base, (_, surface_gains) in _SURFACES.items():
+        model_spec = CATALOGUE[base]
+        law_gains = (*surface_gains, "K_w", "phi")
+        def pick(gains, extra):
+            return {k: gains[k] for k in law_gains} | extra
+        generic = pick(model_spec.generic, _NN)
+        thesis = {plant: pick(gains, _NN) for plant, gains in model_spec.thesis.items()}
+        nn_options = dict(_NN_OPTIONS, **({"surface": "nonsingular"} if base == "tsmc" else {}))
+        choices = dict(_SW_CHOICE, **({"surface": ("nonsingular", "printed")} if base == "tsmc" else {}))
+        specs["nn" + base] = ControllerSpec(
+            gains=(*law_gains, "k1", "B"), generic=generic, thesis=thesis,
+            options=nn_options, choices=choices, build=_neural_builder(base))
+        specs["nnao" + base] = ControllerSpec(
+            gains=(*law_gains, "k1", "B", *_NNAO), generic=generic | _NNAO,
+            thesis={plant: gains | _NNAO for plant, gains in thesis.items()},
+            options=dict(_NNAO_OPTIONS, **({"surface": "nonsingular"} if base == "tsmc" else {})),
+            choices=dict(choices, observer_form=("realisable", "printed")),
+            build=_observer_builder(base))
+    return specs
+
+
+CATALOGUE.update(_variant_specs())

@@ -1,0 +1,100 @@
+"""RBF neural-network adaptive sliding-mode control: NNSMC, NNBSMC, NNIBSMC, NNTSMC, NNBTSMC,
+NNIBTSMC (Theorems 4.3.1, 4.6.1, 4.10.1, 5.3.1, 5.7.1, 5.11.1).
+
+With s = qd_r - qd from the family's surface and X = [qdd_d, qd_d, q_d, qd, q] (4.7),
+
+    tau     = tau_c + tau_NN                    (NOTES.md item 14; `include_tau0=True` adds tau_0)
+    tau_c   = k1 s + K f(s / phi),  K = K_w D(q)
+    tau_NN  = W_hat^T sigma(X)                  (4.8)
+    W_hat_dot = B sigma(X) s^T                  (4.10), (4.67), (4.135), (5.26), ...
+
+tau_NN learns f(X) = D qdd_r + C qd_r + F + G (4.7), the model-based part itself, so adding
+tau_0 as well compensates twice (NOTES item 14): the default leaves it out. `adapt=False`
+freezes the weights (the comparison the tests make). The theorems need k1 > 2.
+`reaching_sign = -1` flips tau_c (the tests' broken law).
+
+`phi_twice=True` divides the surface by phi before it enters the law, s_hat = s / phi, and
+then uses f(s_hat / phi): the printed observer-based laws (4.40), (4.43) (NOTES item 4).
+
+Choices the thesis leaves open (fields, defaults in the catalogue): k1 = 10, B = 50,
+the RBF basis (7 neurons on the diagonal of [-1.5, 1.5]^(5n), width sqrt(5n)), initial W = 0.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._custom_types import Array
+from ..networks import RBFLayer
+from ..plants import AbstractManipulator
+from ._base import AbstractController
+from .smc import model_terms
+from .surfaces import AbstractSurface
+from .switching import SWITCHING, switch
+
+
+def network_input(reference, q, qd):
+    """X = [qdd_d, qd_d, q_d, qd, q] (4.7)."""
+    return jnp.concatenate([reference.qdd, reference.qd, reference.q, qd, q])
+
+
+class NeuralSlidingModeController(AbstractController):
+    """tau = [tau_0] + k1 s + K_w D(q) f(s / phi) + W^T sigma(X); state (int e, W)."""
+
+    model: AbstractManipulator
+    surface: AbstractSurface
+    network: RBFLayer
+    K_w: Array
+    phi: Array
+    k1: Array
+    B: Array
+    switching: str = eqx.field(static=True, default="tanh")
+    include_tau0: bool = eqx.field(static=True, default=False)
+    adapt: bool = eqx.field(static=True, default=True)
+    phi_twice: bool = eqx.field(static=True, default=False)
+    reaching_sign: float = eqx.field(static=True, default=1.0)
+
+    def __check_init__(self):
+        if self.switching not in SWITCHING:
+            raise ValueError(f"parameter 'switching' must be one of {list(SWITCHING)}, "
+                             f"got {self.switching!r}")
+
+    def init(self, scenario):
+        dtype = jnp.result_type(scenario.q0)
+        n = scenario.n_dof
+        weights = jnp.zeros((self.network.n_neurons, n), dtype=dtype)
+        return (jnp.zeros(n, dtype=dtype), weights)
+
+    def _signals(self, measurement, reference, state):
+        z, weights = state
+        e = reference.q - measurement.q
+        ed = reference.qd - measurement.qd
+        terms = self.surface(e, ed, z)
+        s = terms.s / self.phi if self.phi_twice else terms.s
+        sigma = self.network(network_input(reference, measurement.q, measurement.qd))
+        return e, terms, s, sigma, weights
+
+    def _torques(self, measurement, reference, state):
+        e, terms, s, sigma, weights = self._signals(measurement, reference, state)
+        D, h = model_terms(self.model, measurement.q, measurement.qd)
+        tau_c = self.reaching_sign * (self.k1 * s + D @ (self.K_w * switch(self.switching, s / self.phi)))
+        tau_nn = weights.T @ sigma
+        tau = tau_c + tau_nn
+        if self.include_tau0:
+            tau = tau + D @ (reference.qdd + terms.v_eq) + h
+        return tau, tau_c, tau_nn, s
+
+    def __call__(self, t, measurement, reference, state):
+        return self._torques(measurement, reference, state)[0]
+
+    def state_derivative(self, t, measurement, reference, state):
+        e, terms, s, sigma, weights = self._signals(measurement, reference, state)
+        z_dot = e if self.surface.uses_integral else jnp.zeros_like(e)
+        w_dot = sigma[:, None] * (self.B * s)[None, :] if self.adapt else jnp.zeros_like(weights)
+        return (z_dot, w_dot)
+
+    def outputs(self, t, measurement, reference, state):
+        tau, tau_c, tau_nn, s = self._torques(measurement, reference, state)
+        return {"s": s, "tau_c": tau_c, "tau_nn": tau_nn,
+                "weight_norm": jnp.sqrt(jnp.sum(state[1] ** 2))}

@@ -1,0 +1,3 @@
+"""Function approximators used by the adaptive controllers."""
+
+from .rbf import RBFLayer as RBFLayer

@@ -1,0 +1,58 @@
+"""Gaussian radial-basis-function layer, Eq. (4.2).
+
+    sigma_i(X) = exp(-||X - C_i||^2 / (2 b_i^2)),   i = 1..m
+
+The network output is W^T sigma(X) (4.1) with the weights W (m, n) held *outside* the layer, as
+controller state adapted by W_dot = B sigma(X) s^T (4.10): the layer is the fixed basis.
+
+The thesis gives no centres, widths or neuron count (NOTES.md item 7). `RBFLayer.diagonal_grid`
+places m centres on the diagonal C_i = c_i (1, ..., 1), c_i evenly spaced in [lo, hi]: the
+inputs X = [qdd_d, qd_d, q_d, qd, q] of the thesis's references (unit sinusoids) stay in about
+[-1.5, 1.5] per component, and a full grid is impossible in 15 dimensions (7^15 neurons). The
+default width b_i = sqrt(d) makes ||X - C_i||^2 / (2 b^2) half the *mean* squared distance per
+input, so no neuron's activation vanishes over the operating range.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+
+from .._custom_types import Array
+from .._validation import check_positive
+
+
+class RBFLayer(eqx.Module):
+    """sigma(X) of Eq. (4.2); centres (m, d), widths (m,)."""
+
+    centres: Array
+    widths: Array
+
+    def __check_init__(self):
+        check_positive("RBFLayer", "widths", self.widths)
+        if self.centres.ndim != 2 or self.widths.shape != self.centres.shape[:1]:
+            raise ValueError("RBFLayer: parameters 'centres' (m, d) and 'widths' (m,) do not match, "
+                             f"got {self.centres.shape} and {self.widths.shape}")
+
+    @classmethod
+    def diagonal_grid(cls, dim: int, m: int = 7, lo: float = -1.5, hi: float = 1.5,
+                      width: float | None = None) -> "RBFLayer":
+        """m centres on the diagonal of [lo, hi]^dim with a common width (default sqrt(dim))."""
+        if m < 2:
+            raise ValueError(f"RBFLayer.diagonal_grid: parameter 'm' must be >= 2, got {m}")
+        c = jnp.linspace(lo, hi, m)
+        centres = c[:, None] * jnp.ones((1, dim))
+        b = jnp.sqrt(float(dim)) if width is None else width
+        return cls(centres=centres, widths=jnp.full((m,), b, dtype=centres.dtype))
+
+    @property
+    def n_neurons(self) -> int:
+        return self.centres.shape[0]
+
+    @property
+    def input_dim(self) -> int:
+        return self.centres.shape[1]
+
+    def __call__(self, x):
+        d2 = jnp.sum((x[None, :] - self.centres) ** 2, axis=-1)
+        return jnp.exp(-d2 / (2 * self.widths**2))
