@@ -75,6 +75,14 @@ def _build_parser():
                      help=f"one of {', '.join(solver_names())} (default rk4)")
     sim.add_argument("--save-every", type=int, default=1, metavar="K", help="record every K-th step")
     sim.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder")
+    cmp_ = sub.add_parser("compare", help="compare controllers with the thesis's measures and tables")
+    cmp_.add_argument("--scenario", default="otdirm_ch4", choices=scenarios.names(), metavar="NAME",
+                      help=f"one of {', '.join(scenarios.names())} (default otdirm_ch4)")
+    cmp_.add_argument("--controllers", default="bsmc,nnbsmc,nnaobsmc", metavar="A,B,...",
+                      help="comma-separated controller names (default bsmc,nnbsmc,nnaobsmc)")
+    cmp_.add_argument("--t1", type=float, default=30.0, help="final time [s] (thesis: 30)")
+    cmp_.add_argument("--dt", type=float, default=1e-4, help="step [s] (thesis: 1e-4)")
+    cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
     return parser
 
 
@@ -166,6 +174,37 @@ def _cmd_simulate(args):
     return 0 if status == 0 else 1
 
 
+def _cmd_compare(args):
+    from . import compare, controllers
+
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    unknown = [c for c in names if c not in controllers.names()]
+    if not names or unknown:
+        raise _UsageError(f"--controllers: unknown {unknown or 'empty list'}; valid controllers are "
+                          f"{', '.join(controllers.names())}")
+    from tqdm import tqdm
+
+    bar = tqdm(total=100 * len(names), desc="compare", unit="%", delay=2.0, leave=False, file=sys.stderr)
+    done = [0]
+
+    def progress(fraction):
+        bar.update(done[0] * 100 + int(round(100 * float(fraction))) - bar.n)
+
+    result = {}
+    try:
+        result = compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt)  # validates
+        for name in names:
+            one = compare.run_comparison(args.scenario, [name], t1=args.t1, dt=args.dt, progress=progress)
+            result["controllers"].update(one["controllers"])
+            done[0] += 1
+    finally:
+        bar.close()
+    table = compare.write(result, Path(args.out))
+    print(table)
+    print(f"wrote {args.out}/compare.md, compare.json, torque_boxplot.png")
+    return 0
+
+
 def _gains_of(controller, name):
     from .controllers import gain_names
 
@@ -184,6 +223,8 @@ def main(argv=None) -> int:
         _enable_compilation_cache()
         if args.command == "list":
             return _cmd_list(args)
+        if args.command == "compare":
+            return _cmd_compare(args)
         return _cmd_simulate(args)
     except _UsageError as err:
         print(f"jaxctrl: error: {err}", file=sys.stderr)

@@ -53,3 +53,17 @@ def test_console_script_entry_point(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "jaxctrl.cli", "simulate", "--scenario", "nope"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "valid" not in proc.stdout and "invalid choice" in proc.stderr
+
+
+def test_compare_writes_table_beside_thesis(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc = main(["compare", "--scenario", "otdirm_ch4", "--controllers", "bsmc,nnaobsmc",
+               "--t1", "0.05", "--dt", "1e-4", "--out", str(out)])
+    assert rc == 0
+    table = (out / "compare.md").read_text()
+    assert "CRLSMC (published)" in table and "4.8.3" in table and "MSE(q_d - q_hat)" in table
+    data = json.loads((out / "compare.json").read_text())
+    thesis = data["controllers"]["nnaobsmc"]["thesis"]
+    assert thesis["tv"]["values"] == [1.775, 3.5407, 5.1339]  # Table 4.8.3
+    assert (out / "torque_boxplot.png").stat().st_size > 5000
+    assert main(["compare", "--controllers", "bsmc,lqr"]) == 2

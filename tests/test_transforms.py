@@ -74,3 +74,45 @@ def test_fixed_step_solvers_converge_at_their_order(solver, order):
             for dt in (4e-3, 2e-3)]
     observed = np.log2(errs[0] / errs[1])
     assert abs(observed - order) < 0.35, (errs, observed)
+
+
+# every registered controller on its thesis scenario: jit, vmap over gain sets, grad of ISTE
+_THESIS_SCENARIO = {
+    "zero": "two_link_ch3", "pd": "two_link_ch3", "pid": "two_link_ch3", "smc": "otdirm_ch4_smc",
+    "smcb": "two_link_ch3", "pidsmcb": "two_link_ch3", "bsmc": "otdirm_ch4", "ibsmc": "otdirm_ch4",
+    "tsmc": "otdirm_ch5", "btsmc": "otdirm_ch5", "ibtsmc": "otdirm_ch5",
+}
+
+
+def _scenario_of(name):
+    base = name.replace("nnao", "").replace("nn", "") if name.startswith("nn") else name
+    return _THESIS_SCENARIO.get(name, _THESIS_SCENARIO.get(base))
+
+
+# One per family in the default suite (reverse-mode compilation of the observer variants takes
+# ~50 s each on 2 cores); every controller under `pytest -m slow`.
+_FAST = ("pid", "smc", "ibtsmc", "nnbsmc", "nnaoibsmc")
+_ALL = [n for n in jaxctrl.controllers.names() if n != "zero"]
+
+
+@pytest.mark.parametrize("name", [n if n in _FAST else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in _ALL])
+def test_every_controller_jit_vmap_grad_on_its_scenario(name):
+    scn = jaxctrl.scenarios.make(_scenario_of(name), t1=0.02)
+    gains = jaxctrl.controllers.defaults(name, scn.plant)
+    names = jaxctrl.controllers.gain_names(name)
+
+    def cost(values):
+        ctrl = jaxctrl.controllers.make(name, scn.plant, **dict(zip(names, values)))
+        traj = jaxctrl.simulate(scn, ctrl, save_every=10)
+        return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error)) + jnp.sum(traj.tau[-1] ** 2) * 1e-6
+
+    values = [jnp.asarray(gains[g], dtype=float) * jnp.ones(scn.n_dof) for g in names]
+    f = jax.jit(cost)
+    c0 = f(values)
+    assert np.isfinite(float(c0))
+    batch = jax.vmap(f)([jnp.stack([v, 1.1 * v]) for v in values])
+    np.testing.assert_allclose(batch[0], c0, rtol=1e-10)
+    grads = jax.jit(jax.grad(cost))(values)
+    for g, gname in zip(grads, names):
+        assert np.all(np.isfinite(np.asarray(g))), gname

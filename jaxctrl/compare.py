@@ -1,0 +1,126 @@
+"""Side-by-side comparison of controllers on a scenario with the thesis's measures.
+
+Per link: MSE of q_d - q, and of q_d - q_hat where an observer exists (the thesis's (4.59) uses
+q_hat), total variation of tau (4.95) and the 2-norm of tau, all on the saved grid (the thesis's
+0..30 s at 1e-4 s by default: the 2-norm depends on it, NOTES item 9), beside the thesis's
+table values (Tables 4.5.1, 4.8.2-4.8.4, 4.12.1-3, 5.5.1-3, 5.9.1-3, 5.13.1-3). Matching the
+thesis's numbers is not the aim (NOTES item 8): its MSEs of 1e-15..1e-22 are implausible.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import controllers, metrics, scenarios
+from .simulate import simulate
+from .thesis import thesis_values
+
+MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "TV(tau)",
+                  "norm2": "||tau||_2"}
+
+
+def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, progress=None) -> dict:
+    """Simulate each controller on the scenario; return measures and thesis values."""
+    scn = scenarios.make(scenario_name, t1=t1, dt=dt)
+    result = {"scenario": scenario_name, "t1": t1, "dt": dt, "controllers": {}}
+    for name in controller_names:
+        ctrl = controllers.make(name, scn.plant)
+        start = time.perf_counter()
+        traj = simulate(scn, ctrl, progress=progress)
+        traj.q.block_until_ready()
+        entry = {
+            "status": int(traj.status), "wall_s": time.perf_counter() - start,
+            "mse": np.asarray(metrics.mse(traj.ts, traj.error)).tolist(),
+            "tv": np.asarray(metrics.total_variation(traj.ts, traj.tau)).tolist(),
+            "norm2": np.asarray(metrics.input_2norm(traj.ts, traj.tau)).tolist(),
+            "thesis": {k: {"table": v[0], "values": v[1]} for k, v in
+                       thesis_values(scenario_name, name).items()},
+            "tau": np.asarray(traj.tau[:: max(1, len(traj.ts) // 5000)]),
+        }
+        if "q_hat" in traj.outputs:
+            entry["mse_hat"] = np.asarray(metrics.mse(traj.ts, traj.q_ref - traj.outputs["q_hat"])).tolist()
+        result["controllers"][name] = entry
+    return result
+
+
+def format_table(result: dict) -> str:
+    """A Markdown table: one row per (controller, measure), one column per link, thesis beside."""
+    lines = [f"Scenario {result['scenario']}, 0..{result['t1']:g} s at {result['dt']:g} s", ""]
+    n = len(next(iter(result["controllers"].values()))["mse"])
+    header = "| controller | measure | " + " | ".join(
+        f"link {i + 1} (jaxctrl) | link {i + 1} (thesis)" for i in range(n)) + " | thesis table |"
+    lines += [header, "|" + "---|" * (3 + 2 * n)]
+    lines += _published_rows(result["scenario"], n)
+    for name, entry in result["controllers"].items():
+        for measure in ("mse", "mse_hat", "tv", "norm2"):
+            if measure not in entry:
+                continue
+            ours = entry[measure]
+            thesis_measure = "mse" if measure == "mse_hat" else measure
+            thesis = entry["thesis"].get(thesis_measure)
+            # the thesis's MSE is of q_hat for observer-based controllers (4.59)
+            show_thesis = thesis is not None and (measure != "mse" or "mse_hat" not in entry)
+            cells = []
+            for i in range(n):
+                cells.append(f"{ours[i]:.4g}")
+                cells.append(f"{thesis['values'][i]:.4g}" if show_thesis else "-")
+            table = thesis["table"] if show_thesis else "-"
+            status = "" if entry["status"] == 0 else f" (status {entry['status']})"
+            lines.append(f"| {name}{status} | {MEASURE_LABELS[measure]} | " + " | ".join(cells) + f" | {table} |")
+    return "\n".join(lines)
+
+
+def _published_rows(scenario: str, n: int):
+    """The CRLSMC baseline (Tran et al. 2015) exists only as published numbers: show them."""
+    from .thesis import COMPARISON_TABLES, MEASURES, tables
+
+    rows = []
+    seen = set()
+    for group in COMPARISON_TABLES.get(scenario, []):
+        for measure, number in zip(MEASURES, group):
+            if number is None or measure in seen:
+                continue
+            table = tables()[number]
+            if "CRLSMC" in table["columns"]:
+                j = table["columns"].index("CRLSMC")
+                values = [row["values"][j] for row in table["rows"]][:n]
+                cells = " | ".join(f"- | {v:.4g}" for v in values)
+                rows.append(f"| CRLSMC (published) | {MEASURE_LABELS[measure]} | {cells} | {number} |")
+                seen.add(measure)
+    return rows
+
+
+def torque_boxplot(result: dict, path):
+    """Box plot of the control torque per link, one box per controller (Figs 4.28-4.30)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    names = list(result["controllers"])
+    n = result["controllers"][names[0]]["tau"].shape[1]
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    for i in range(n):
+        ax = axes[0, i]
+        ax.boxplot([result["controllers"][c]["tau"][:, i] for c in names], showfliers=False)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=30)
+        ax.set_title(f"link {i + 1} control torque")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write(result: dict, out: Path):
+    out.mkdir(parents=True, exist_ok=True)
+    table = format_table(result)
+    (out / "compare.md").write_text(table + "\n")
+    serialisable = {**result, "controllers": {k: {kk: vv for kk, vv in v.items() if kk != "tau"}
+                                              for k, v in result["controllers"].items()}}
+    (out / "compare.json").write_text(json.dumps(serialisable, indent=2))
+    torque_boxplot(result, out / "torque_boxplot.png")
+    return table
