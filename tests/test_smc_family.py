@@ -115,3 +115,23 @@ def test_nonsingular_and_printed_tsmc_surfaces():
     assert out["nonsingular"] < 1e-2 < 0.5 < out["printed"]
     with pytest.raises(ValueError, match="omega1"):
         jaxctrl.controllers.make("tsmc", scn.plant, omega1=7.0, omega2=3.0)
+
+
+@pytest.mark.parametrize("name", ["smc", "smcb", "bsmc", "pidsmcb", "ibsmc", "tsmc", "btsmc",
+                                  "ibtsmc", "nnsmc", "nnaobsmc"])
+def test_generic_defaults_stabilise_an_untuned_plant(name):
+    """On the lab arm (the thesis tuned only BSMC there) the generic defaults track from an
+    off-reference start without disturbance."""
+    scn = jaxctrl.scenarios.make("two_link_lab", t1=3.0, dt=1e-3, disturbance=None, q0=[0.3, 0.6])
+    traj = jaxctrl.simulate(scn, jaxctrl.controllers.make(name, scn.plant), save_every=10)
+    assert int(traj.status) == 0
+    assert _tail_error(traj) < 0.05
+
+
+def test_reaching_time_of_terminal_surfaces():
+    """The nonsingular surface reaches e ~ 0 in the order of the thesis's t_s (0.062-0.064 s, §5.5)."""
+    scn = jaxctrl.scenarios.make("otdirm_ch5", t1=0.5, disturbance=None)
+    traj = jaxctrl.simulate(scn, jaxctrl.controllers.make("tsmc", scn.plant))
+    t_reach = np.asarray(jaxctrl.metrics.reaching_time(traj.ts, traj.error, 1e-3))
+    predicted = float(jaxctrl.metrics.nonsingular_tsm_reaching_time(0.9, 200.0, 5.0, 3.0))
+    assert np.all(t_reach < 0.5) and 0.05 < predicted < 0.15

@@ -152,6 +152,9 @@ CATALOGUE: dict[str, ControllerSpec] = {
 # The surface gains, K_w and phi are the model-based controller's (the thesis reuses them);
 # k1 = 10 (> 2, Theorem 4.3.1), B = 50, 7 RBF neurons, chosen here (NOTES item 7).
 _NN = dict(k1=10.0, B=50.0)
+# generic plants: k1 = 2.5 (still > 2): k1 = 10 on the lab arm's D ~ 5e-3 kg m^2 is a 2000 /s
+# loop that RK4 at 1e-3 s cannot resolve.
+_NN_GENERIC = dict(k1=2.5, B=50.0)
 # Observer (NNAO): Lambda1 = Lambda3 = 200 (Lambda2 = 4e4), B_o = 100, filter omega_f = 2000 rad/s:
 # with 20/20 the OTDIRM's joint-1 friction (20 qd1 on D11 ~ 0.1) leaves p_tilde ~ 2 rad/s.
 _NNAO = dict(Lambda1=200.0, Lambda3=200.0, B_o=100.0, omega_f=2000.0)
@@ -213,8 +216,9 @@ def _variant_specs():
         law_gains = (*surface_gains, "K_w", "phi")
         def pick(gains, extra):
             return {k: gains[k] for k in law_gains} | extra
-        generic = pick(model_spec.generic, _NN)
-        thesis = {plant: pick(gains, _NN) for plant, gains in model_spec.thesis.items()}
+        generic = pick(model_spec.generic, _NN_GENERIC)
+        thesis = {plant: pick(gains, _NN if plant in _OTDIRM else _NN_GENERIC)
+                  for plant, gains in model_spec.thesis.items()}
         nn_options = dict(_NN_OPTIONS, **({"surface": "nonsingular"} if base == "tsmc" else {}))
         choices = dict(_SW_CHOICE, **({"surface": ("nonsingular", "printed")} if base == "tsmc" else {}))
         specs["nn" + base] = ControllerSpec(
