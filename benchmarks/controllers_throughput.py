@@ -23,16 +23,7 @@ import numpy as np
 
 import jaxctrl
 
-THESIS_SCENARIO = {
-    "zero": "two_link_ch3", "pd": "two_link_ch3", "pid": "two_link_ch3", "smc": "otdirm_ch4_smc",
-    "smcb": "two_link_ch3", "pidsmcb": "two_link_ch3", "bsmc": "otdirm_ch4", "ibsmc": "otdirm_ch4",
-    "tsmc": "otdirm_ch5", "btsmc": "otdirm_ch5", "ibtsmc": "otdirm_ch5",
-}
-
-
-def scenario_of(name):
-    base = name.replace("nnao", "").replace("nn", "") if name.startswith("nn") else name
-    return THESIS_SCENARIO.get(name, THESIS_SCENARIO.get(base))
+scenario_of = jaxctrl.controllers.thesis_scenario
 
 
 def main():

@@ -82,6 +82,8 @@ def _build_parser():
                       help="comma-separated controller names (default bsmc,nnbsmc,nnaobsmc)")
     cmp_.add_argument("--t1", type=float, default=30.0, help="final time [s] (thesis: 30)")
     cmp_.add_argument("--dt", type=float, default=1e-4, help="step [s] (thesis: 1e-4)")
+    cmp_.add_argument("--substeps", type=int, default=5, metavar="K",
+                      help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
     return parser
 
@@ -192,9 +194,11 @@ def _cmd_compare(args):
 
     result = {}
     try:
-        result = compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt)  # validates
+        result = compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt,
+                                        substeps=args.substeps)  # validates
         for name in names:
-            one = compare.run_comparison(args.scenario, [name], t1=args.t1, dt=args.dt, progress=progress)
+            one = compare.run_comparison(args.scenario, [name], t1=args.t1, dt=args.dt,
+                                         substeps=args.substeps, progress=progress)
             result["controllers"].update(one["controllers"])
             done[0] += 1
     finally:

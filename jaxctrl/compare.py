@@ -23,14 +23,22 @@ MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "T
                   "norm2": "||tau||_2"}
 
 
-def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, progress=None) -> dict:
-    """Simulate each controller on the scenario; return measures and thesis values."""
-    scn = scenarios.make(scenario_name, t1=t1, dt=dt)
-    result = {"scenario": scenario_name, "t1": t1, "dt": dt, "controllers": {}}
+def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, substeps=5,
+                   progress=None) -> dict:
+    """Simulate each controller on the scenario; return measures and thesis values.
+
+    The loop is integrated at dt / substeps and sampled every dt: the thesis's boundary layers
+    (K_w / phi up to ~1e5 per s) make RK4 at 1e-4 s chatter numerically, which inflates TV and
+    the 2-norm about tenfold; at 2e-5 s (substeps = 5) they have converged (1e-5 s agrees).
+    """
+    if not isinstance(substeps, int) or substeps < 1:
+        raise ValueError(f"compare: parameter 'substeps' must be an integer >= 1, got {substeps!r}")
+    scn = scenarios.make(scenario_name, t1=t1, dt=dt / substeps)
+    result = {"scenario": scenario_name, "t1": t1, "dt": dt, "substeps": substeps, "controllers": {}}
     for name in controller_names:
         ctrl = controllers.make(name, scn.plant)
         start = time.perf_counter()
-        traj = simulate(scn, ctrl, progress=progress)
+        traj = simulate(scn, ctrl, save_every=substeps, progress=progress)
         traj.q.block_until_ready()
         entry = {
             "status": int(traj.status), "wall_s": time.perf_counter() - start,
@@ -49,7 +57,8 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, progr
 
 def format_table(result: dict) -> str:
     """A Markdown table: one row per (controller, measure), one column per link, thesis beside."""
-    lines = [f"Scenario {result['scenario']}, 0..{result['t1']:g} s at {result['dt']:g} s", ""]
+    lines = [f"Scenario {result['scenario']}, 0..{result['t1']:g} s sampled at {result['dt']:g} s "
+             f"(RK4 at {result['dt'] / result.get('substeps', 1):g} s)", ""]
     n = len(next(iter(result["controllers"].values()))["mse"])
     header = "| controller | measure | " + " | ".join(
         f"link {i + 1} (jaxctrl) | link {i + 1} (thesis)" for i in range(n)) + " | thesis table |"

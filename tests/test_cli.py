@@ -58,7 +58,7 @@ def test_console_script_entry_point(tmp_path):
 def test_compare_writes_table_beside_thesis(tmp_path, capsys):
     out = tmp_path / "cmp"
     rc = main(["compare", "--scenario", "otdirm_ch4", "--controllers", "bsmc,nnaobsmc",
-               "--t1", "0.05", "--dt", "1e-4", "--out", str(out)])
+               "--t1", "0.05", "--dt", "1e-4", "--substeps", "2", "--out", str(out)])
     assert rc == 0
     table = (out / "compare.md").read_text()
     assert "CRLSMC (published)" in table and "4.8.3" in table and "MSE(q_d - q_hat)" in table
@@ -67,3 +67,4 @@ def test_compare_writes_table_beside_thesis(tmp_path, capsys):
     assert thesis["tv"]["values"] == [1.775, 3.5407, 5.1339]  # Table 4.8.3
     assert (out / "torque_boxplot.png").stat().st_size > 5000
     assert main(["compare", "--controllers", "bsmc,lqr"]) == 2
+    assert main(["compare", "--substeps", "0", "--t1", "0.01"]) == 2

@@ -77,16 +77,7 @@ def test_fixed_step_solvers_converge_at_their_order(solver, order):
 
 
 # every registered controller on its thesis scenario: jit, vmap over gain sets, grad of ISTE
-_THESIS_SCENARIO = {
-    "zero": "two_link_ch3", "pd": "two_link_ch3", "pid": "two_link_ch3", "smc": "otdirm_ch4_smc",
-    "smcb": "two_link_ch3", "pidsmcb": "two_link_ch3", "bsmc": "otdirm_ch4", "ibsmc": "otdirm_ch4",
-    "tsmc": "otdirm_ch5", "btsmc": "otdirm_ch5", "ibtsmc": "otdirm_ch5",
-}
-
-
-def _scenario_of(name):
-    base = name.replace("nnao", "").replace("nn", "") if name.startswith("nn") else name
-    return _THESIS_SCENARIO.get(name, _THESIS_SCENARIO.get(base))
+_scenario_of = jaxctrl.controllers.thesis_scenario
 
 
 # One per family in the default suite (reverse-mode compilation of the observer variants takes

@@ -28,6 +28,20 @@ from .powers import sig_power as sig_power
 from .switching import switch as switch
 
 
+_THESIS_SCENARIO = {
+    "zero": "two_link_ch3", "pd": "two_link_ch3", "pid": "two_link_ch3", "smc": "otdirm_ch4_smc",
+    "smcb": "two_link_ch3", "pidsmcb": "two_link_ch3", "bsmc": "otdirm_ch4", "ibsmc": "otdirm_ch4",
+    "tsmc": "otdirm_ch5", "btsmc": "otdirm_ch5", "ibtsmc": "otdirm_ch5",
+}
+
+
+def thesis_scenario(name: str) -> str:
+    """The scenario the thesis evaluates controller `name` on (NN/NNAO variants: their base's)."""
+    _check_name(name)
+    base = name.replace("nnao", "").replace("nn", "") if name.startswith("nn") else name
+    return _THESIS_SCENARIO[base]
+
+
 def names() -> list[str]:
     """The registered controller names."""
     return list(CATALOGUE)

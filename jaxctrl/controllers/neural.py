@@ -31,7 +31,7 @@ from ..plants import AbstractManipulator
 from ._base import AbstractController
 from .smc import model_terms
 from .surfaces import AbstractSurface
-from .switching import SWITCHING, switch
+from .switching import check_switching, switch
 
 
 def network_input(reference, q, qd):
@@ -56,9 +56,7 @@ class NeuralSlidingModeController(AbstractController):
     reaching_sign: float = eqx.field(static=True, default=1.0)
 
     def __check_init__(self):
-        if self.switching not in SWITCHING:
-            raise ValueError(f"parameter 'switching' must be one of {list(SWITCHING)}, "
-                             f"got {self.switching!r}")
+        check_switching(self.switching)
 
     def init(self, scenario):
         dtype = jnp.result_type(scenario.q0)

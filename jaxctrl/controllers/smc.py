@@ -34,7 +34,7 @@ from .._custom_types import Array
 from ..plants import AbstractManipulator
 from ._base import AbstractController, no_state
 from .surfaces import AbstractSurface
-from .switching import SWITCHING, switch
+from .switching import check_switching, switch
 
 
 def model_terms(model: AbstractManipulator, q, qd):
@@ -58,9 +58,7 @@ class SlidingModeController(AbstractController):
     reaching_sign: float = eqx.field(static=True, default=1.0)
 
     def __check_init__(self):
-        if self.switching not in SWITCHING:
-            raise ValueError(f"parameter 'switching' must be one of {list(SWITCHING)}, "
-                             f"got {self.switching!r}")
+        check_switching(self.switching)
 
     def init(self, scenario):
         if self.surface.uses_integral:

@@ -27,3 +27,9 @@ def switch(kind: str, x):
     if kind == "clip":
         return jnp.clip(x, -1.0, 1.0)
     raise ValueError(f"parameter 'switching' must be one of {list(SWITCHING)}, got {kind!r}")
+
+
+def check_switching(value: str) -> None:
+    """ValueError unless `value` names a switching function."""
+    if value not in SWITCHING:
+        raise ValueError(f"parameter 'switching' must be one of {list(SWITCHING)}, got {value!r}")
