@@ -31,28 +31,6 @@ def test_plant_dynamics_jit_vmap_grad(name):
     assert np.all(np.isfinite(np.asarray(g))) and np.any(np.asarray(g) != 0)
 
 
-@pytest.mark.parametrize("name", ["zero", "pd", "pid"])
-def test_controllers_jit_vmap_grad(name):
-    scn = jaxctrl.scenarios.make("otdirm_ch4", t1=0.2, dt=1e-3)
-    ctrl = jaxctrl.controllers.make(name, scn.plant)
-    m = Measurement(scn.q0, scn.qd0)
-    ref = scn.reference(0.1)
-    state = ctrl.init(scn)
-    tau = jax.jit(lambda c: c(0.1, m, ref, state))(ctrl)
-    assert tau.shape == (3,)
-    if name == "zero":
-        return
-    gains = jnp.stack([ctrl.Kp, 2 * ctrl.Kp])
-    batch = jax.vmap(lambda kp: eqx.tree_at(lambda c: c.Kp, ctrl, kp)(0.1, m, ref, state))(gains)
-    np.testing.assert_allclose(batch[0], tau)
-    def cost(kp):
-        c = eqx.tree_at(lambda c: c.Kp, ctrl, kp)
-        tr = jaxctrl.simulate(scn, c, save_every=10)
-        return jnp.sum(jaxctrl.metrics.iste(tr.ts, tr.error))
-    g = jax.grad(cost)(ctrl.Kp)
-    assert np.all(np.isfinite(np.asarray(g)))
-
-
 def test_vmap_over_disturbance_amplitudes():
     base = jaxctrl.scenarios.make("two_link_lab", t1=0.5)
     ctrl = jaxctrl.controllers.make("pid", base.plant)
@@ -82,7 +60,7 @@ _scenario_of = jaxctrl.controllers.thesis_scenario
 
 # One per family in the default suite (reverse-mode compilation of the observer variants takes
 # ~50 s each on 2 cores); every controller under `pytest -m slow`.
-_FAST = ("pid", "smc", "ibtsmc", "nnbsmc", "nnaoibsmc")
+_FAST = ("pid", "ibtsmc", "nnaoibsmc")
 _ALL = [n for n in jaxctrl.controllers.names() if n != "zero"]
 
 
