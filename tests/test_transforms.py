@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import jaxctrl
-from jaxctrl.controllers import Measurement
 from jaxctrl.disturbances import SinusoidalDisturbance
 
 

@@ -76,7 +76,10 @@ def _ibtsmc(g, o):
 
 _SW = dict(switching="tanh")
 _SW_CHOICE = dict(switching=SWITCHING)
-_PINV = dict(pinv_eps=1e-6, joint_wise=False)
+# pinv_eps = 1e-2: with 1e-6 the (1/s^T) term spikes at every zero crossing of s (IBTSMC on
+# otdirm_ch4: TV 2e7 vs 2e3 over 3 s, same tracking error); the regularised term is bounded by
+# |c| / (2 sqrt(eps)).
+_PINV = dict(pinv_eps=1e-2, joint_wise=False)
 _TERMINAL = dict(omega1=5.0, omega2=3.0)
 
 CATALOGUE: dict[str, ControllerSpec] = {

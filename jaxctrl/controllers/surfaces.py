@@ -29,7 +29,7 @@ import jax.numpy as jnp
 from .._custom_types import Array, Vector
 from .powers import abs_power_safe, sig_power
 
-PINV_EPS = 1e-6
+PINV_EPS = 1e-2
 
 
 class SurfaceTerms(NamedTuple):
