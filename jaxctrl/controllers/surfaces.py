@@ -15,7 +15,8 @@ one), v_eq = dg/dt = qdd_r - qdd_d: the NN variants' f(X) = D qdd_r + C qd_r + F
 
 The (1/s^T)(c) terms of (4.121), (5.71), (5.129) are read as the pseudo-inverse of the row s^T,
 s (s^T s)^-1 c (NOTES.md item 3), regularised as s c / (s^T s + pinv_eps); `joint_wise=True`
-reads them joint by joint instead, s_i c_i / (s_i^2 + pinv_eps).
+reads them joint by joint instead, s_i c_i / (s_i^2 + pinv_eps). Default pinv_eps = 1e-2
+(the term is then bounded by |c| / (2 sqrt(eps))).
 """
 
 from __future__ import annotations
