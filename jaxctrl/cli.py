@@ -142,7 +142,9 @@ def _cmd_simulate(args):
 
     overrides = {k: getattr(args, k) for k in ("t1", "dt") if getattr(args, k) is not None}
     scenario = scenarios.make(args.scenario, **overrides)
-    controller = controllers.make(args.controller, scenario.plant, **_parse_gains(args.gain))
+    given = _parse_gains(args.gain)
+    controller = controllers.make(args.controller, scenario.plant, **given)
+    gains = {**controllers.defaults(args.controller, scenario.plant), **given}
 
     from tqdm import tqdm
 
@@ -161,7 +163,8 @@ def _cmd_simulate(args):
     status = int(traj.status)
     info = dict(scenario=args.scenario, controller=args.controller, solver=args.solver,
                 t1=scenario.t1, dt=scenario.dt, n_steps=scenario.n_steps, status=status,
-                wall_s=wall, gains={k: np.asarray(v).tolist() for k, v in _gains_of(controller, args.controller).items()})
+                wall_s=wall, gains={k: np.broadcast_to(np.asarray(v, dtype=float), (scenario.n_dof,)).tolist()
+                                    for k, v in gains.items() if not isinstance(v, str)})
     out = Path(args.out)
     _write_outputs(out, traj, table, info)
 
@@ -207,12 +210,6 @@ def _cmd_compare(args):
     print(table)
     print(f"wrote {args.out}/compare.md, compare.json, torque_boxplot.png")
     return 0
-
-
-def _gains_of(controller, name):
-    from .controllers import gain_names
-
-    return {gain: getattr(controller, gain) for gain in gain_names(name)}
 
 
 def main(argv=None) -> int:

@@ -68,3 +68,12 @@ def test_compare_writes_table_beside_thesis(tmp_path, capsys):
     assert (out / "torque_boxplot.png").stat().st_size > 5000
     assert main(["compare", "--controllers", "bsmc,lqr"]) == 2
     assert main(["compare", "--substeps", "0", "--t1", "0.01"]) == 2
+
+
+def test_simulate_an_observer_controller_records_its_gains(tmp_path):
+    out = tmp_path / "nn"
+    assert main(["simulate", "--scenario", "otdirm_ch4", "--controller", "nnaobsmc", "--gain", "K_w=300",
+                 "--t1", "0.02", "--out", str(out)]) == 0
+    info = json.loads((out / "metrics.json").read_text())
+    assert info["gains"]["K_w"] == [300.0] * 3 and info["gains"]["Lambda1"] == [200.0] * 3
+    assert "output_q_hat" in np.load(out / "trajectory.npz").files
