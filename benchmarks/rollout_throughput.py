@@ -23,68 +23,32 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy.integrate
 
 import jaxctrl
 
-M1 = M2 = 10.0
-L1 = L2 = 0.5
-G = 9.8
+try:
+    from benchmarks import _two_link_numpy as ref
+except ImportError:  # run as a script from benchmarks/
+    import _two_link_numpy as ref
+
 # 10 % of 8000 N m from t_step; off the time grid so that both integrators see the same stages
 STEP, T_STEP = 800.0, 1.0 + 1e-7
 Q0 = (0.2, 0.8)  # off the reference (q_d(0) = [0, 1]) so that the cost is not round-off
 
 
-def numpy_rhs(t, y, kp, ki, kd):
-    """Batched closed loop, y (N, 6) = [q, qd, z]; gains (N, 2)."""
-    q, qd, z = y[:, 0:2], y[:, 2:4], y[:, 4:6]
-    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
-    d11 = (M1 / 3 + M2) * L1**2 + M2 * L2**2 / 3 + M2 * L1 * L2 * c2
-    d12 = M2 * (L2**2 / 3 + 0.5 * L1 * L2 * c2)
-    d22 = np.full_like(c2, M2 * L2**2 / 3)
-    h = M2 * L1 * L2 * s2
-    cor = np.stack([(-h * qd[:, 0] - 0.5 * h * qd[:, 1]) * qd[:, 1], 0.5 * h * qd[:, 0] ** 2], axis=1)
-    c1, c12 = np.cos(q[:, 0]), np.cos(q[:, 0] + q[:, 1])
-    grav = np.stack([((0.5 * M1 + M2) * L1 * c1 + 0.5 * M2 * L2 * c12) * G, 0.5 * M2 * L2 * c12 * G], axis=1)
-    qr = np.array([np.sin(t), np.cos(t)]); qdr = np.array([np.cos(t), -np.sin(t)])
-    e, ed = qr - q, qdr - qd
-    v = -qr + kp * e + ki * z + kd * ed  # qdd_d = -q_d for [sin, cos]
-    tau = np.stack([d11 * v[:, 0] + d12 * v[:, 1], d12 * v[:, 0] + d22 * v[:, 1]], axis=1) + cor + grav
-    rhs = tau + (STEP if t >= T_STEP else 0.0) - cor - grav
-    det = d11 * d22 - d12 * d12
-    qdd = np.stack([d22 * rhs[:, 0] - d12 * rhs[:, 1], d11 * rhs[:, 1] - d12 * rhs[:, 0]], axis=1) / det[:, None]
-    return np.concatenate([qd, qdd, e], axis=1)
+def _y0(n):
+    y = np.zeros((n, 6)); y[:, 0:2] = Q0; y[:, 2] = 1.0
+    return y
 
 
 def numpy_rk4_costs(kp, ki, kd, t1, dt, save_every):
-    n_steps = int(round(t1 / dt))
-    y = np.zeros((kp.shape[0], 6)); y[:, 0:2] = Q0; y[:, 2] = 1.0
-    samples = [np.array([0.0, 1.0]) - y[:, 0:2]]
-    for i in range(n_steps):
-        t = i * dt
-        k1 = numpy_rhs(t, y, kp, ki, kd)
-        k2 = numpy_rhs(t + dt / 2, y + dt / 2 * k1, kp, ki, kd)
-        k3 = numpy_rhs(t + dt / 2, y + dt / 2 * k2, kp, ki, kd)
-        k4 = numpy_rhs(t + dt, y + dt * k3, kp, ki, kd)
-        y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if (i + 1) % save_every == 0:
-            tt = (i + 1) * dt
-            samples.append(np.array([np.sin(tt), np.cos(tt)]) - y[:, 0:2])
-    e = np.stack(samples)  # (T, N, 2)
-    ts = np.arange(e.shape[0]) * dt * save_every
-    w = (ts[:, None, None] * e**2)
-    return np.sum(0.5 * np.diff(ts)[:, None, None] * (w[1:] + w[:-1]), axis=(0, 2))
+    return ref.rk4_iste("pid", dict(Kp=kp, Ki=ki, Kd=kd), _y0(kp.shape[0]), t1, dt, save_every,
+                        STEP, T_STEP)
 
 
 def scipy_cost(kp, ki, kd, t1, dt, save_every):
-    ts = np.arange(int(round(t1 / dt)) // save_every + 1) * dt * save_every
-    def rhs(t, y):
-        return numpy_rhs(t, y[None], kp[None], ki[None], kd[None])[0]
-    sol = scipy.integrate.solve_ivp(rhs, (0, t1), np.array([*Q0, 1, 0, 0, 0.0]), t_eval=ts,
-                                    rtol=1e-8, atol=1e-10, max_step=dt * 10)
-    e = np.stack([np.sin(ts), np.cos(ts)], 1) - sol.y[0:2].T
-    w = ts[:, None] * e**2
-    return float(np.sum(0.5 * np.diff(ts)[:, None] * (w[1:] + w[:-1])))
+    return ref.scipy_iste("pid", dict(Kp=kp, Ki=ki, Kd=kd), _y0(1)[0], t1, dt, save_every,
+                          STEP, T_STEP)
 
 
 def jax_cost_fn(scenario, save_every):

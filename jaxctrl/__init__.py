@@ -18,3 +18,4 @@ from .simulate import Trajectory as Trajectory
 from .simulate import simulate as simulate
 
 __version__ = "0.1.0"
+from . import tune as tune  # noqa: E402  (after simulate, which it uses)

@@ -50,3 +50,14 @@ SOLVERS = {**FIXED_STEP, **ADAPTIVE}
 
 def solver_names() -> list[str]:
     return list(SOLVERS)
+
+
+def make_solver(name: str, autodiff: str = "reverse"):
+    """Solver `name`. diffrax loops over Runge-Kutta stages with a checkpointed while loop,
+    which reverse mode needs and forward mode (jax.jvp, jax.jacfwd) cannot go through;
+    `autodiff="forward"` selects a plain `lax.while_loop` over the stages instead (same
+    numbers, no reverse mode)."""
+    cls = SOLVERS[name]
+    if autodiff == "forward" and issubclass(cls, diffrax.AbstractRungeKutta):
+        return cls(scan_kind="lax")
+    return cls()

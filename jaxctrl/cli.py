@@ -1,6 +1,8 @@
 """The `jaxctrl` command line.
 
     jaxctrl list plants|scenarios|controllers
+    jaxctrl tune [--scenario S --controller C --params a,b --cost iste --tuner pso,ga,...
+                  --budget EVALS --seed K --out DIR --checkpoint FILE --resume]  (cli_tune.py)
     jaxctrl simulate [--scenario NAME] [--controller NAME] [--gain K=V[,V...] ...]
                      [--t1 T] [--dt DT] [--solver S] [--save-every K] [--out DIR]
 
@@ -85,6 +87,9 @@ def _build_parser():
     cmp_.add_argument("--substeps", type=int, default=5, metavar="K",
                       help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
+    from .cli_tune import add_parser as add_tune_parser
+
+    add_tune_parser(sub, _UsageError)
     return parser
 
 
@@ -226,6 +231,10 @@ def main(argv=None) -> int:
             return _cmd_list(args)
         if args.command == "compare":
             return _cmd_compare(args)
+        if args.command == "tune":
+            from .cli_tune import cmd_tune
+
+            return cmd_tune(args, _UsageError)
         return _cmd_simulate(args)
     except _UsageError as err:
         print(f"jaxctrl: error: {err}", file=sys.stderr)

@@ -35,7 +35,7 @@ import numpy as np
 from jax import lax
 
 from ._custom_types import Array
-from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS
+from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
 from ._validation import check_choice, check_positive
 from .controllers import AbstractController, Measurement
 from .scenarios import Scenario
@@ -84,6 +84,7 @@ class _Options:
     max_steps: int
     divergence_bound: float
     progress: Optional[Callable[[float], None]]
+    autodiff: str = "reverse"
 
 
 def _closed_loop(t, y, args):
@@ -184,7 +185,7 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
     term = diffrax.ODETerm(_closed_loop)
     args = (scenario, controller)
-    solver = SOLVERS[options.solver]()
+    solver = make_solver(options.solver, options.autodiff)
     failed = jnp.array(False)
     if options.solver in FIXED_STEP and options.engine == "scan":
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
@@ -226,6 +227,7 @@ def simulate(
     divergence_bound: float = 1e6,
     dtype=None,
     progress: Optional[Callable[[float], None]] = None,
+    autodiff: str = "reverse",
 ) -> Trajectory:
     """Simulate `controller` on `scenario` over [t0, t1]; returns a `Trajectory`.
 
@@ -237,6 +239,8 @@ def simulate(
     divergence_bound: a rollout whose |q| or |qd| exceeds it is reported diverged (status 1).
     dtype: cast the scenario, controller and state to this floating dtype (e.g. float32).
     progress: a function of the completed fraction, called about 100 times (engine "scan").
+    autodiff: "reverse" (default; `jax.grad` works) or "forward" (for `jax.jvp` / `jax.jacfwd`,
+        which diffrax's checkpointed stage loop does not support; reverse mode then does not).
 
     Works under `jax.jit`, `jax.vmap` (over gains, plants, disturbances) and `jax.grad`.
     """
@@ -246,6 +250,7 @@ def simulate(
         raise ValueError(f"simulate: parameter 'controller' must be a jaxctrl controller, got {type(controller).__name__}")
     check_choice("simulate", "solver", solver, SOLVERS)
     check_choice("simulate", "engine", engine, ("scan", "diffeqsolve"))
+    check_choice("simulate", "autodiff", autodiff, ("reverse", "forward"))
     if not isinstance(save_every, (int, np.integer)) or save_every < 1:
         raise ValueError(f"simulate: parameter 'save_every' must be an integer >= 1, got {save_every!r}")
     if scenario.n_steps % save_every != 0:
@@ -269,5 +274,5 @@ def simulate(
             raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
         scenario, controller = _cast((scenario, controller), dtype)
     options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
-                       int(max_steps), float(divergence_bound), progress)
+                       int(max_steps), float(divergence_bound), progress, autodiff)
     return _simulate(scenario, controller, options)

@@ -59,7 +59,7 @@ _scenario_of = jaxctrl.controllers.thesis_scenario
 
 # One per family in the default suite (reverse-mode compilation of the observer variants takes
 # ~50 s each on 2 cores); every controller under `pytest -m slow`.
-_FAST = ("pid", "ibtsmc", "nnaoibsmc")
+_FAST = ("pid", "smcb")  # ibtsmc, nnaoibsmc: ~80 s each to compile, under -m slow
 _ALL = [n for n in jaxctrl.controllers.names() if n != "zero"]
 
 

@@ -11,7 +11,7 @@ with K = K_w D(q) (NOTES.md item 5) and f one of sign, tanh, sat (2.24), clip. T
 | name    | surface (eqs.)                          | f default | thesis law               |
 |---------|-----------------------------------------|-----------|--------------------------|
 | smc     | ed + lambda e (2.9)                     | tanh      | (2.14) + (2.19)/(2.23)   |
-| smcb    | ed + lambda e (2.9)                     | sat       | (2.14) + (2.25)          |
+| smcb    | ed + lambda e (2.9)                     | tanh      | (2.14) + (2.25)          |
 | bsmc    | (1 + lambda1) e + ed (2.38)             | tanh      | (2.43) + (2.49)          |
 | pidsmcb | K_p e + K_i int e + K_d ed (3.1)        | tanh      | (3.5) + (3.15)           |
 | ibsmc   | e + ed + lambda1 e + lambda2 int e      | tanh      | (4.119) + (4.127)        |

@@ -1,0 +1,183 @@
+"""`jaxctrl tune`: run tuners side by side on one objective and an equal evaluation budget.
+
+    jaxctrl tune [--scenario S] [--controller C] [--params a,b,c] [--cost iste]
+                 [--tuner pso,ga,nelder_mead,gradient] [--budget EVALS] [--seed K]
+                 [--t1 T] [--dt DT] [--bounds a=LO:HI,...] [--out DIR]
+                 [--checkpoint FILE] [--checkpoint-every K] [--resume]
+
+With no arguments: `pidsmcb` on `two_link_ch3` (Kp, Ki, Kd, K_w, phi shared by both joints,
+ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each. Writes
+DIR/result.json (keyed by tuner name), DIR/config.json and DIR/tuning.png (best cost against
+evaluations and against wall-clock time), and prints a table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+DEFAULTS = dict(scenario="two_link_ch3", controller="pidsmcb", params="Kp,Ki,Kd,K_w,phi",
+                cost="iste", tuner="pso,ga,nelder_mead,gradient", budget=300, t1=3.0)
+POPULATION = {"pso": 20, "ga": 20, "nelder_mead": 4, "gradient": 4}
+
+
+def add_parser(sub, usage_error):
+    from . import controllers, scenarios
+    from .tune import COSTS, TUNERS
+
+    p = sub.add_parser("tune", help="tune a controller's gains with PSO, GA, Nelder-Mead, gradients")
+    p.add_argument("--scenario", default=DEFAULTS["scenario"], choices=scenarios.names(), metavar="S",
+                   help=f"one of {', '.join(scenarios.names())} (default {DEFAULTS['scenario']})")
+    p.add_argument("--controller", default=DEFAULTS["controller"], choices=controllers.names(),
+                   metavar="C", help=f"default {DEFAULTS['controller']}")
+    p.add_argument("--params", default=None, metavar="a,b,c",
+                   help="gains to tune (Kp: all joints, Kp[0]: one joint; default: pidsmcb's "
+                        "Kp,Ki,Kd,K_w,phi, else every gain of the controller)")
+    p.add_argument("--cost", default=DEFAULTS["cost"], choices=list(COSTS), metavar="J",
+                   help=f"one of {', '.join(COSTS)} (default iste)")
+    p.add_argument("--tuner", default=DEFAULTS["tuner"], metavar="T,...",
+                   help=f"comma list of {', '.join(TUNERS)} (default all four)")
+    p.add_argument("--budget", type=int, default=DEFAULTS["budget"], metavar="EVALS",
+                   help="objective evaluations per tuner (default 300)")
+    p.add_argument("--population", type=int, default=None, metavar="P",
+                   help="particles / population / starts per iteration (default: pso 20, ga 20, "
+                        "nelder_mead 4, gradient 4)")
+    p.add_argument("--seed", type=int, default=0, metavar="K")
+    p.add_argument("--t1", type=float, default=None, help="final time [s] (default 3)")
+    p.add_argument("--dt", type=float, default=None, help="step [s] (default: the scenario's)")
+    p.add_argument("--bounds", default=None, metavar="a=LO:HI,...",
+                   help="search bounds per parameter (default [x/10, 10x] around the start)")
+    p.add_argument("--out", default="results/tune", metavar="DIR")
+    p.add_argument("--checkpoint", default=None, metavar="FILE",
+                   help="save tuner state, key and history (one file per tuner: FILE.<tuner>)")
+    p.add_argument("--checkpoint-every", type=int, default=5, metavar="K",
+                   help="iterations between checkpoints (default 5)")
+    p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _parse_bounds(text, usage_error):
+    if not text:
+        return None
+    bounds = {}
+    for item in text.split(","):
+        name, sep, rng = item.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            if not (sep and sep2):
+                raise ValueError
+            bounds[name.strip()] = (float(lo), float(hi))
+        except ValueError:
+            raise usage_error(f"--bounds expects NAME=LO:HI[,NAME=LO:HI...], got {item!r}") from None
+    return bounds
+
+
+def build_objective(args, usage_error):
+    from . import controllers, scenarios, tune
+
+    overrides = {"t1": args.t1 if args.t1 is not None else DEFAULTS["t1"]}
+    if args.dt is not None:
+        overrides["dt"] = args.dt
+    scenario = scenarios.make(args.scenario, **overrides)
+    params = args.params
+    if params is None:
+        params = (DEFAULTS["params"] if args.controller == "pidsmcb"
+                  else ",".join(controllers.gain_names(args.controller)))
+    save_every = 10 if scenario.n_steps % 10 == 0 else 1
+    return tune.objective(scenario, args.controller, params, cost=args.cost,
+                          bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every)
+
+
+def make_tuner(name, population):
+    from . import tune
+
+    size = population or POPULATION[name]
+    if name == "pso":
+        return tune.PSO(n_particles=size)
+    if name == "ga":
+        return tune.GA(population=size)
+    if name == "nelder_mead":
+        return tune.NelderMead(n_starts=size)
+    return tune.Gradient(n_starts=size)
+
+
+def _plot(results, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(10, 4))
+    for name, r in results.items():
+        best = np.asarray(r.history["best"], dtype=float)
+        ax_e.plot(r.history["n_evals"], best, label=name)
+        ax_t.plot(np.asarray(r.history["wall_s"]), best, label=name)
+    for ax, xlabel in ((ax_e, "objective evaluations"), (ax_t, "wall-clock time [s] (compilation excluded)")):
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("best cost")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def cmd_tune(args, usage_error) -> int:
+    import jax
+
+    from . import tune
+
+    names = [t.strip() for t in args.tuner.split(",") if t.strip()]
+    unknown = [t for t in names if t not in tune.TUNERS]
+    if not names or unknown:
+        raise usage_error(f"--tuner: unknown {unknown or 'empty list'}; valid tuners are "
+                          f"{', '.join(tune.TUNERS)}")
+    if args.population is not None and args.population < 2:
+        raise usage_error(f"--population must be an integer >= 2, got {args.population}")
+    if args.checkpoint_every < 1:
+        raise usage_error(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
+    if args.resume and not args.checkpoint:
+        raise usage_error("--resume needs --checkpoint FILE")
+    objective = build_objective(args, usage_error)
+    tuners = {n: make_tuner(n, args.population) for n in names}
+    for name, tuner in tuners.items():
+        size = tuner.population_size(objective.dim)
+        if args.budget < size:
+            raise usage_error(f"--budget {args.budget} is below one iteration of {name} "
+                              f"({size} evaluations)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {}
+    for name, tuner in tuners.items():
+        n_iters = args.budget // tuner.population_size(objective.dim)
+        checkpoint = f"{args.checkpoint}.{name}" if args.checkpoint else None
+        results[name] = tune.run(tuner, objective, jax.random.key(args.seed), n_iters,
+                                 checkpoint=checkpoint, checkpoint_every=args.checkpoint_every,
+                                 resume=args.resume, progress=not args.no_progress)
+    payload = {name: r.as_dict() for name, r in results.items()}
+    (out / "result.json").write_text(json.dumps(payload, indent=1))
+    config = dict(scenario=args.scenario, controller=args.controller, params=list(objective.params),
+                  cost=args.cost, budget=args.budget, seed=args.seed,
+                  t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
+                  bounds={p: [float(a), float(b)] for p, a, b in
+                          zip(objective.params, objective.lo, objective.hi)})
+    (out / "config.json").write_text(json.dumps(config, indent=1))
+    _plot(results, out / "tuning.png")
+    print(table(results, objective.params))
+    print(f"wrote {out}/result.json, config.json, tuning.png")
+    return 0
+
+
+def table(results, params) -> str:
+    head = ["tuner", "best cost", "evals", "run s", "compile s", "diverged", *params]
+    rows = [head, ["---"] * len(head)]
+    for name, r in results.items():
+        rows.append([name, f"{r.best_cost:.5g}", str(r.n_evals), f"{r.wall_s:.2f}",
+                     f"{r.compile_s:.2f}", str(r.n_diverged),
+                     *[f"{r.best_params[p]:.5g}" if math.isfinite(r.best_params[p]) else "nan"
+                       for p in params]])
+    return "\n".join("| " + " | ".join(row) + " |" for row in rows)

@@ -1,0 +1,27 @@
+"""Gain tuning: objectives (2.5) and tuners side by side under one ask/tell interface.
+
+    >>> scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.0)
+    >>> obj = jaxctrl.tune.objective(scn, "pid", params=["Kp", "Kd"], cost="iste")
+    >>> res = jaxctrl.tune.run(jaxctrl.tune.PSO(n_particles=16), obj, jax.random.key(0), 10)
+    >>> res.best_params                                              # doctest: +SKIP
+    {'Kp': ..., 'Kd': ...}
+
+Tuners: `PSO` (2.6)-(2.7), `GA` (2.2.3, real or binary coded), `NelderMead` (fminsearch,
+multi-start), `Gradient` (optax through the solver), `Evosax` (any evosax strategy).
+"""
+
+from ._base import AbstractTuner as AbstractTuner
+from ._base import Box as Box
+from .evosax_adapter import Evosax as Evosax
+from .ga import GA as GA
+from .gradient import Gradient as Gradient
+from .nelder_mead import NelderMead as NelderMead
+from .objective import COSTS as COSTS
+from .objective import FunctionObjective as FunctionObjective
+from .objective import Objective as Objective
+from .objective import objective as objective
+from .pso import PSO as PSO
+from .run import TuneResult as TuneResult
+from .run import run as run
+
+TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}

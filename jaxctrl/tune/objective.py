@@ -1,0 +1,280 @@
+"""Tuning objectives: J(theta) of a controller's gains on a scenario (or a batch of them).
+
+    J(theta) = aggregate_s  sum_joints  int t^b |q_d - q|^m dt     (Eq. 2.5, on scenario s)
+
+with (b, m) = (1, 1) IATE, (0, 2) ISE, (1, 2) ISTE, (2, 2) IST^2E, or any function of the
+`Trajectory`. A rollout that diverges (status != 0) or gives a non-finite cost costs +inf, so
+one bad particle never poisons a swarm's statistics. A robust objective evaluates every theta
+on a batch of scenarios, sampled plant-parameter uncertainties (`uncertainty`, `n_uncertain`)
+times step-disturbance levels (`disturbance_levels`, % of the scenario's maximum torque), in
+one vmapped call, and averages them (`aggregate="mean"`) or takes the worst (`"max"`).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Optional, Union
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import controllers as _controllers
+from .. import metrics as _metrics
+from .._custom_types import Array
+from .._validation import check_choice, check_unknown
+from ..controllers._catalogue import CATALOGUE
+from ..disturbances import StepDisturbance, perturb_parameters
+from ..scenarios import Scenario
+from ..simulate import simulate
+from . import _space
+
+COSTS = {"iate": _metrics.iate, "ise": _metrics.ise, "iste": _metrics.iste,
+         "ist2e": _metrics.ist2e, "iae": _metrics.iae}
+_OPTIONS = ("gains", "controller_options", "uncertainty", "n_uncertain", "disturbance_levels",
+            "aggregate", "save_every", "solver", "seed", "dtype", "autodiff")
+
+
+class Objective(eqx.Module):
+    """J(theta) for natural gain values theta (d,), in the order of `params`.
+
+    Also `search_cost(z)`, the same cost at search coordinates z (log for positive gains),
+    `decode`/`encode` between the two, `search_lo`/`search_hi`/`z0` (the box and the start,
+    the controller's current gains clipped into the bounds), `controller_for(theta)`.
+    """
+
+    scenarios: Scenario  # stacked along a leading axis of length n_scenarios
+    plant: object  # the nominal plant: the controller's model
+    gains: dict  # every gain of the controller, per joint; theta overrides the tuned ones
+    lo: Array
+    hi: Array
+    controller: str = eqx.field(static=True)
+    addresses: tuple = eqx.field(static=True)
+    log_mask: tuple = eqx.field(static=True)
+    cost: Union[str, Callable] = eqx.field(static=True)
+    aggregate: str = eqx.field(static=True)
+    controller_options: tuple = eqx.field(static=True)
+    solver: str = eqx.field(static=True)
+    save_every: int = eqx.field(static=True)
+    n_scenarios: int = eqx.field(static=True)
+    dtype: object = eqx.field(static=True, default=None)
+    autodiff: str = eqx.field(static=True, default="reverse")
+
+    @property
+    def params(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.addresses)
+
+    @property
+    def bounds(self) -> tuple[Array, Array]:
+        return self.lo, self.hi
+
+    @property
+    def dim(self) -> int:
+        return len(self.addresses)
+
+    def encode(self, theta):
+        return _space.encode(theta, jnp.asarray(self.log_mask))
+
+    def decode(self, z):
+        return _space.decode(z, jnp.asarray(self.log_mask))
+
+    @property
+    def search_lo(self):
+        return self.encode(self.lo)
+
+    @property
+    def search_hi(self):
+        return self.encode(self.hi)
+
+    @property
+    def z0(self):
+        theta0 = jnp.asarray(_space.starting_values(self.addresses, self.gains))
+        return self.encode(jnp.clip(theta0, self.lo, self.hi))
+
+    def named(self, theta) -> dict:
+        """{param: float} of a concrete theta."""
+        return {n: float(v) for n, v in zip(self.params, np.asarray(theta))}
+
+    def controller_for(self, theta):
+        gains = _space.apply(self.addresses, self.gains, jnp.asarray(theta))
+        return _controllers.make(self.controller, self.plant, **gains,
+                                 **dict(self.controller_options))
+
+    def _one(self, scenario, controller):
+        traj = simulate(scenario, controller, solver=self.solver, save_every=self.save_every,
+                        dtype=self.dtype, autodiff=self.autodiff)
+        if callable(self.cost):
+            value = jnp.asarray(self.cost(traj))
+        else:
+            value = jnp.sum(COSTS[self.cost](traj.ts, traj.error))
+        return jnp.where(traj.ok & jnp.isfinite(value), value, jnp.inf)
+
+    def per_scenario(self, theta) -> Array:
+        """The cost on each scenario of the batch, (n_scenarios,)."""
+        controller = self.controller_for(theta)
+        return jax.vmap(lambda s: self._one(s, controller))(self.scenarios)
+
+    def __call__(self, theta) -> Array:
+        costs = self.per_scenario(theta)
+        return jnp.max(costs) if self.aggregate == "max" else jnp.mean(costs)
+
+    def search_cost(self, z) -> Array:
+        """J at search coordinates z (the tuners' view)."""
+        return self(self.decode(z))
+
+    def describe(self) -> str:
+        """A string identifying the problem (checkpoints refuse another problem's state)."""
+        return repr((self.controller, self.params, np.asarray(self.lo).tolist(),
+                     np.asarray(self.hi).tolist(), repr(self.cost), self.aggregate,
+                     self.n_scenarios, self.scenarios.name, self.scenarios.t1,
+                     self.scenarios.dt))
+
+
+class FunctionObjective(eqx.Module):
+    """Any pure function J(theta) on a box, with the tuners' interface of `Objective`.
+
+    For tuning something that is not a registered controller (or for testing tuners on closed
+    forms). `log=True` searches log(theta) (every lower bound must then be > 0).
+    """
+
+    fn: Callable = eqx.field(static=True)
+    lo: Array
+    hi: Array
+    params: tuple = eqx.field(static=True)
+    log_mask: tuple = eqx.field(static=True)
+    start: Array
+
+    def __init__(self, fn, bounds, params=None, start=None, log=False):
+        lo, hi = (np.asarray(b, dtype=float) for b in zip(*bounds))
+        if lo.ndim != 1 or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(lo >= hi):
+            raise ValueError(f"FunctionObjective: parameter 'bounds' must be finite (lo, hi) pairs "
+                             f"with lo < hi, got {list(zip(lo.tolist(), hi.tolist()))}")
+        if log and np.any(lo <= 0):
+            raise ValueError("FunctionObjective: log=True needs every lower bound > 0")
+        if not callable(fn):
+            raise ValueError("FunctionObjective: parameter 'fn' must be a function of theta")
+        self.fn = fn
+        self.lo, self.hi = jnp.asarray(lo), jnp.asarray(hi)
+        self.params = tuple(params) if params is not None else tuple(f"x{i}" for i in range(lo.size))
+        if len(self.params) != lo.size:
+            raise ValueError(f"FunctionObjective: {len(self.params)} names for {lo.size} bounds")
+        self.log_mask = (bool(log),) * lo.size
+        self.start = jnp.asarray(0.5 * (lo + hi) if start is None else start, dtype=float)
+
+    @property
+    def dim(self) -> int:
+        return len(self.params)
+
+    encode = Objective.encode
+    decode = Objective.decode
+    search_lo = Objective.search_lo
+    search_hi = Objective.search_hi
+    named = Objective.named
+
+    @property
+    def z0(self):
+        return self.encode(jnp.clip(self.start, self.lo, self.hi))
+
+    def __call__(self, theta) -> Array:
+        value = jnp.asarray(self.fn(theta))
+        return jnp.where(jnp.isfinite(value), value, jnp.inf)
+
+    def search_cost(self, z) -> Array:
+        return self(self.decode(z))
+
+    def describe(self) -> str:
+        return repr((getattr(self.fn, "__qualname__", repr(self.fn)), self.params,
+                     np.asarray(self.lo).tolist(), np.asarray(self.hi).tolist()))
+
+
+def _robust_batch(scenario: Scenario, uncertainty, n_uncertain, levels, seed) -> list[Scenario]:
+    owner = "tune.objective"
+    if levels is None:
+        variants = [scenario]
+    else:
+        if scenario.max_torque is None:
+            raise ValueError(f"{owner}: parameter 'disturbance_levels' needs a scenario with a "
+                             f"maximum torque (scenario {scenario.name!r} has none)")
+        t_step = (scenario.disturbance.t_step if isinstance(scenario.disturbance, StepDisturbance)
+                  else 1.0)
+        variants = []
+        for level in levels:
+            if not np.isfinite(level) or level < 0:
+                raise ValueError(f"{owner}: parameter 'disturbance_levels' must hold finite "
+                                 f"percentages >= 0, got {list(levels)}")
+            dist = StepDisturbance.percent_of_max(level, scenario.max_torque, scenario.n_dof,
+                                                  t_step=t_step)
+            variants.append(eqx.tree_at(lambda s: s.disturbance, scenario, dist))
+    if not uncertainty:
+        return variants
+    if not (0 < uncertainty < 1):
+        raise ValueError(f"{owner}: parameter 'uncertainty' must be in [0, 1), got {uncertainty}")
+    if not isinstance(n_uncertain, int) or n_uncertain < 1:
+        raise ValueError(f"{owner}: parameter 'n_uncertain' must be an integer >= 1, got {n_uncertain!r}")
+    keys = jax.random.split(jax.random.key(seed), n_uncertain)
+    out = []
+    for v in variants:
+        for k in keys:
+            out.append(eqx.tree_at(lambda s: s.plant, v, perturb_parameters(v.plant, k, uncertainty)))
+    return out
+
+
+def objective(scenario: Scenario, controller: str, params, cost="iste", bounds=None,
+              **options) -> Objective:
+    """A pure J(theta) (natural gains, order of `params`) of `controller` on `scenario`.
+
+    params: gain names of the controller (`"Kp"` shared by all joints, `"Kp[0]"` one joint).
+    cost: "iate", "ise", "iste", "ist2e" (2.5), "iae", or a function Trajectory -> scalar.
+    bounds: None ([theta0/10, 10 theta0] around the starting gains), {name: (lo, hi)}, or a
+        sequence of (lo, hi) in the order of `params`.
+    options: `gains` (the untuned gains; default the controller's defaults on this plant),
+        `controller_options` (e.g. {"switching": "tanh"}), `uncertainty` (relative, e.g. 0.1)
+        with `n_uncertain` samples (default 8) drawn with `seed`, `disturbance_levels` (step
+        levels in %), `aggregate` ("mean" or "max"), `save_every` (samples of the cost integral,
+        default 10), `solver` (default "rk4"), `dtype` (e.g. jnp.float32), `autodiff`
+        ("reverse", or "forward" for jax.jvp; the forward-mode Gradient tuner sets it itself).
+
+    Everything is validated here, before any compilation.
+    """
+    owner = "tune.objective"
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"{owner}: parameter 'scenario' must be a jaxctrl Scenario, got "
+                         f"{type(scenario).__name__}")
+    if controller not in CATALOGUE:
+        raise ValueError(f"{owner}: unknown controller {controller!r}; valid controllers are "
+                         f"{_controllers.names()}")
+    check_unknown(owner, options, _OPTIONS)
+    if not callable(cost):
+        check_choice(owner, "cost", cost, COSTS)
+    aggregate = options.get("aggregate", "mean")
+    autodiff = options.get("autodiff", "reverse")
+    check_choice(owner, "autodiff", autodiff, ("reverse", "forward"))
+    check_choice(owner, "aggregate", aggregate, ("mean", "max"))
+    save_every = options.get("save_every", 10)
+    if not isinstance(save_every, int) or save_every < 1 or scenario.n_steps % save_every:
+        raise ValueError(f"{owner}: parameter 'save_every' must be an integer >= 1 dividing the "
+                         f"number of steps ({scenario.n_steps}), got {save_every!r}")
+    controller_options = dict(options.get("controller_options", {}) or {})
+    fixed = dict(options.get("gains", {}) or {})
+    spec = CATALOGUE[controller]
+    # build once with concrete values: every gain/option error is raised here
+    base = _controllers.make(controller, scenario.plant, **fixed, **controller_options)
+    del base
+    n = scenario.n_dof
+    gains = {g: _controllers.per_joint(owner, g, v, n)
+             for g, v in {**spec.defaults_for(scenario.plant), **fixed}.items() if g in spec.gains}
+    addresses = _space.parse_params(controller, params, n)
+    theta0 = _space.starting_values(addresses, gains)
+    lo, hi = _space.parse_bounds(controller, addresses, bounds, theta0, spec.nonnegative)
+    batch = _robust_batch(scenario, options.get("uncertainty", 0.0),
+                          options.get("n_uncertain", 8), options.get("disturbance_levels"),
+                          options.get("seed", 0))
+    stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *batch)
+    return Objective(
+        scenarios=stacked, plant=scenario.plant, gains=gains, lo=jnp.asarray(lo),
+        hi=jnp.asarray(hi), controller=controller, addresses=addresses,
+        log_mask=tuple(bool(x > 0) for x in lo), cost=cost, aggregate=aggregate,
+        controller_options=tuple(sorted(controller_options.items())),
+        solver=options.get("solver", "rk4"), save_every=save_every, n_scenarios=len(batch),
+        dtype=options.get("dtype"), autodiff=autodiff,
+    )

@@ -1,0 +1,269 @@
+"""`run(tuner, objective, key, n_iters)`: the compiled tuning loop.
+
+Each iteration is ask -> one vmapped evaluation of the whole population (value and gradient
+for gradient tuners) -> tell, inside a `lax.scan` compiled once per (tuner, objective) shape.
+The scan runs in chunks of `checkpoint_every` iterations; iteration i draws its randomness
+from `fold_in(key, i)`, so a run split into chunks, or stopped and resumed from a checkpoint,
+computes exactly what an uninterrupted run computes. Progress is reported from inside the
+compiled loop through a host callback. The population axis is sharded over `devices`
+(default: every device JAX sees) with `jax.sharding`; padding rows repeat the first point and
+are dropped before the tuner sees the costs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pickle
+import sys
+import tempfile
+import time
+from typing import Optional
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import lax
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ._base import AbstractTuner, Box
+from .objective import FunctionObjective, Objective
+
+_FORMAT = 1
+
+
+@dataclasses.dataclass
+class TuneResult:
+    """What a tuning run found, and what it cost.
+
+    best_params: {param: natural value}; best_theta: the same as an array (order of params);
+    best_cost: J at best_theta; history: per iteration "best" (running best cost), "mean"
+    (mean finite cost of the batch), "n_diverged", "n_evals" (cumulative) and "wall_s"
+    (elapsed, chunk-interpolated); n_evals: objective evaluations (a value-and-gradient counts
+    as one); wall_s: run time without compilation; compile_s: compilation time (0 when a
+    compiled loop was reused); n_diverged: evaluations that cost +inf; devices: devices used.
+    """
+
+    tuner: str
+    best_params: dict
+    best_theta: np.ndarray
+    best_cost: float
+    history: dict
+    n_evals: int
+    wall_s: float
+    compile_s: float
+    n_diverged: int
+    devices: int
+
+    def as_dict(self) -> dict:
+        return dict(best_cost=self.best_cost, best_params=self.best_params,
+                    history={k: np.asarray(v).tolist() for k, v in self.history.items()},
+                    n_evals=self.n_evals, wall_s=self.wall_s, compile_s=self.compile_s,
+                    n_diverged=self.n_diverged, devices=self.devices)
+
+
+_SINK = [None]  # the active progress reporter (host side)
+
+
+def _report(i, best):
+    sink = _SINK[0]
+    if sink is not None:
+        sink(int(i), float(best))
+
+
+def _evaluate(tuner, objective, z, n_devices):
+    population = z.shape[0]
+    pad = (-population) % n_devices
+    if pad:
+        z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
+    if n_devices > 1:
+        mesh = Mesh(np.array(jax.devices()[:n_devices]), ("population",))
+        z = lax.with_sharding_constraint(z, NamedSharding(mesh, PartitionSpec("population")))
+    f = objective.search_cost
+    if not tuner.needs_grad:
+        return jax.vmap(f)(z)[:population], None
+    if getattr(tuner, "mode", "reverse") == "forward":
+        if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
+            f = dataclasses.replace(objective, autodiff="forward").search_cost
+
+        def value_and_grad(x):
+            basis = jnp.eye(x.shape[0], dtype=x.dtype)
+            values, tangents = jax.vmap(lambda v: jax.jvp(f, (x,), (v,)))(basis)
+            return values[0], tangents
+    else:
+        value_and_grad = jax.value_and_grad(f)
+    costs, grads = jax.vmap(value_and_grad)(z)
+    return costs[:population], grads[:population]
+
+
+def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices):
+    def body(state, j):
+        i = start + j
+
+        def step(state):
+            k_ask, k_tell = jax.random.split(jax.random.fold_in(key, i))
+            z, state = tuner.ask(k_ask, state, box)
+            costs, grads = _evaluate(tuner, objective, z, n_devices)
+            state = tuner.tell(k_tell, state, box, z, costs, grads)
+            best = tuner.best(state)[1]
+            finite = jnp.isfinite(costs)
+            count = jnp.sum(finite)
+            mean = jnp.where(count > 0, jnp.sum(jnp.where(finite, costs, 0.0)) / jnp.maximum(count, 1), jnp.inf)
+            jax.debug.callback(_report, i, best)
+            return state, (best, mean, jnp.sum(~finite).astype(jnp.int32))
+
+        def skip(state):
+            inf = jnp.array(jnp.inf, box.lo.dtype)
+            return state, (inf, inf, jnp.zeros((), jnp.int32))
+
+        return lax.cond(i < n_iters, step, skip, state)
+
+    return lax.scan(body, state, jnp.arange(length))
+
+
+_COMPILED: dict = {}
+
+
+def _compiled_chunk(args, length, n_devices):
+    """The compiled chunk for these argument shapes, and the seconds spent compiling it."""
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
+                 tuple(jax.tree_util.tree_leaves(static)),
+                 jax.tree_util.tree_structure(static), length, n_devices)
+    if signature in _COMPILED:
+        return _COMPILED[signature], 0.0
+    t0 = time.perf_counter()
+    compiled = eqx.filter_jit(_chunk).lower(*args, length, n_devices).compile()
+    _COMPILED[signature] = compiled
+    return compiled, time.perf_counter() - t0
+
+
+def _signature(tuner, objective, n_iters, key_data) -> str:
+    return repr((repr(tuner), objective.describe(), int(n_iters), np.asarray(key_data).tolist()))
+
+
+def _save(path, payload):
+    directory = os.path.dirname(os.path.abspath(path))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".ckpt-")
+    with os.fdopen(fd, "wb") as fh:
+        pickle.dump(payload, fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)  # atomic: a reader sees the old or the new checkpoint, never half
+
+
+def _load(path, signature):
+    with open(path, "rb") as fh:
+        payload = pickle.load(fh)
+    if payload.get("format") != _FORMAT or payload.get("signature") != signature:
+        raise ValueError(f"tune.run: checkpoint {path!r} was written by a different run "
+                         "(tuner, objective, seed or iterations differ); remove it or drop resume")
+    return payload
+
+
+def _progress_sink(progress, n_iters, label):
+    if progress is None:
+        progress = sys.stderr.isatty()
+    if callable(progress):
+        return progress, None
+    if not progress:
+        return None, None
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=n_iters, desc=label, unit="it", leave=False)
+
+    def sink(i, best):
+        bar.n = i + 1
+        bar.set_postfix_str(f"best {best:.4g}", refresh=False)
+        bar.refresh()
+
+    return sink, bar
+
+
+def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
+        checkpoint: Optional[str] = None, checkpoint_every: int = 10, resume: bool = False,
+        devices: Optional[int] = None, progress=None) -> TuneResult:
+    """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
+
+    checkpoint: a file written atomically every `checkpoint_every` iterations (tuner state,
+        key, history); with `resume=True` an existing checkpoint of the same run continues it,
+        reaching exactly the result of an uninterrupted run.
+    devices: shard the population over the first `devices` devices (default: all).
+    progress: True (a tqdm bar), False, a function (iteration, best_cost), or None (a bar when
+        stderr is a terminal).
+    """
+    if not isinstance(tuner, AbstractTuner):
+        raise ValueError(f"tune.run: parameter 'tuner' must be a jaxctrl tuner, got {type(tuner).__name__}")
+    if not isinstance(objective, (Objective, FunctionObjective)):
+        raise ValueError("tune.run: parameter 'objective' must come from jaxctrl.tune.objective "
+                         f"(or be a FunctionObjective), got {type(objective).__name__}")
+    if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
+        raise ValueError(f"tune.run: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
+    if not isinstance(checkpoint_every, (int, np.integer)) or checkpoint_every < 1:
+        raise ValueError(f"tune.run: parameter 'checkpoint_every' must be an integer >= 1, got {checkpoint_every!r}")
+    n_available = len(jax.devices())
+    n_devices = n_available if devices is None else int(devices)
+    if not 1 <= n_devices <= n_available:
+        raise ValueError(f"tune.run: parameter 'devices' must be in 1..{n_available}, got {devices!r}")
+    n_iters = int(n_iters)
+    length = int(min(checkpoint_every, n_iters))
+    key = key if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else jax.random.wrap_key_data(key)
+    key_data = np.asarray(jax.random.key_data(key))
+    signature = _signature(tuner, objective, n_iters, key_data)
+
+    box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
+    k_init, k_run = jax.random.split(key)
+    state = tuner.init(k_init, box)
+    population = tuner.population_size(objective.dim)
+    hist = {k: np.full(n_iters, np.inf) for k in ("best", "mean", "wall_s")}
+    hist["n_diverged"] = np.zeros(n_iters, dtype=np.int64)
+    next_iter, elapsed, compile_s = 0, 0.0, 0.0
+    if checkpoint and resume and os.path.exists(checkpoint):
+        payload = _load(checkpoint, signature)
+        treedef = jax.tree_util.tree_structure(state)
+        state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(x) for x in payload["state"]])
+        hist = {k: np.asarray(v).copy() for k, v in payload["history"].items()}
+        next_iter, elapsed = payload["next_iter"], payload["elapsed_s"]
+        compile_s = payload["compile_s"]
+
+    args = (tuner, objective, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
+    compiled, spent = _compiled_chunk(args, length, n_devices)
+    compile_s += spent
+    sink, bar = _progress_sink(progress, n_iters, tuner.name)
+    _SINK[0] = sink
+    try:
+        while next_iter < n_iters:
+            t0 = time.perf_counter()
+            state, (best, mean, n_div) = compiled(tuner, objective, box, state, k_run,
+                                                  jnp.asarray(next_iter), jnp.asarray(n_iters),
+                                                  length, n_devices)
+            jax.block_until_ready(state)
+            jax.effects_barrier()
+            dt = time.perf_counter() - t0
+            stop = min(next_iter + length, n_iters)
+            count = stop - next_iter
+            hist["best"][next_iter:stop] = np.asarray(best)[:count]
+            hist["mean"][next_iter:stop] = np.asarray(mean)[:count]
+            hist["n_diverged"][next_iter:stop] = np.asarray(n_div)[:count]
+            hist["wall_s"][next_iter:stop] = elapsed + dt * np.arange(1, count + 1) / count
+            elapsed += dt
+            next_iter = stop
+            if checkpoint:
+                _save(checkpoint, dict(
+                    format=_FORMAT, signature=signature, next_iter=next_iter, elapsed_s=elapsed,
+                    compile_s=compile_s, history=hist,
+                    state=[np.asarray(x) for x in jax.tree_util.tree_leaves(state)]))
+    finally:
+        _SINK[0] = None
+        if bar is not None:
+            bar.close()
+    best_z, best_j = tuner.best(state)
+    theta = np.asarray(objective.decode(best_z))
+    hist["n_evals"] = population * np.arange(1, n_iters + 1)
+    return TuneResult(
+        tuner=tuner.name, best_params=objective.named(theta), best_theta=theta,
+        best_cost=float(best_j), history=hist, n_evals=population * n_iters, wall_s=elapsed,
+        compile_s=compile_s, n_diverged=int(hist["n_diverged"].sum()), devices=n_devices)

@@ -1,0 +1,202 @@
+"""Tuning objectives on rollouts, tuning runs, divergence, checkpoints, sharding, the CLI."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl import tune
+
+SCN = jaxctrl.scenarios.make("two_link_ch3", t1=1.5)  # the 10 % step acts from 1 s
+
+
+@pytest.fixture(scope="module")
+def pid_objective():
+    return tune.objective(SCN, "pid", ["Kp", "Kd"], cost="iste")
+
+
+def test_objective_is_the_iste_of_the_rollout(pid_objective):
+    theta = jnp.array([500.0, 60.0])
+    ctrl = jaxctrl.controllers.make("pid", SCN.plant, Kp=500.0, Kd=60.0)
+    traj = jaxctrl.simulate(SCN, ctrl, save_every=10)
+    expected = jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
+    np.testing.assert_allclose(pid_objective(theta), expected, rtol=1e-12)
+    np.testing.assert_allclose(pid_objective.search_cost(jnp.log(theta)), expected, rtol=1e-12)
+    assert pid_objective.params == ("Kp", "Kd")
+    np.testing.assert_allclose(pid_objective.decode(pid_objective.encode(theta)), theta)
+
+
+def test_objective_jit_vmap_grad(pid_objective):
+    f = jax.jit(lambda t: pid_objective(t))
+    thetas = jnp.array([[400.0, 50.0], [800.0, 90.0], [300.0, 120.0]])
+    batch = jax.jit(jax.vmap(lambda t: pid_objective(t)))(thetas)
+    np.testing.assert_allclose(batch, [f(t) for t in thetas], rtol=1e-12)
+    g = jax.jit(jax.grad(lambda t: pid_objective(t)))(thetas[0])
+    h = 1e-5 * thetas[0]
+    fd = [(f(thetas[0].at[i].add(h[i])) - f(thetas[0].at[i].add(-h[i]))) / (2 * h[i]) for i in range(2)]
+    np.testing.assert_allclose(g, fd, rtol=1e-5)
+    forward = tune.objective(SCN, "pid", ["Kp", "Kd"], cost="iste", autodiff="forward")
+    np.testing.assert_allclose(jax.jit(jax.jacfwd(lambda t: forward(t)))(thetas[0]), g, rtol=1e-9)
+
+
+def test_per_joint_addresses_and_fixed_gains():
+    obj = tune.objective(SCN, "pid", ["Kp[1]"], gains={"Ki": 0.0})
+    ctrl = obj.controller_for(jnp.array([321.0]))
+    default = jaxctrl.controllers.defaults("pid", SCN.plant)
+    np.testing.assert_allclose(ctrl.Kp, [default["Kp"][0], 321.0])
+    np.testing.assert_allclose(ctrl.Ki, [0.0, 0.0])
+
+
+def test_objective_validation_errors():
+    with pytest.raises(ValueError, match="unknown gain 'Kq'"):
+        tune.objective(SCN, "pid", ["Kq"])
+    with pytest.raises(ValueError, match="lo < hi"):
+        tune.objective(SCN, "pid", ["Kp"], bounds={"Kp": (10, 10)})
+    with pytest.raises(ValueError, match="finite"):
+        tune.objective(SCN, "pid", ["Kp"], bounds=[(1, float("inf"))])
+    with pytest.raises(ValueError, match="must be > 0"):
+        tune.objective(SCN, "pid", ["Kp"], bounds=[(0, 10)])
+    with pytest.raises(ValueError, match="joint 2"):
+        tune.objective(SCN, "pid", ["Kp[2]"])
+    with pytest.raises(ValueError, match="same gain twice"):
+        tune.objective(SCN, "pid", ["Kp", "Kp[0]"])
+    with pytest.raises(ValueError, match="cost"):
+        tune.objective(SCN, "pid", ["Kp"], cost="itae2")
+    with pytest.raises(ValueError, match="unknown parameter"):
+        tune.objective(SCN, "pid", ["Kp"], horizon=3)
+
+
+def test_robust_objective_batches_uncertainty_and_disturbance_levels():
+    obj = tune.objective(SCN, "pid", ["Kp"], uncertainty=0.1, n_uncertain=3,
+                         disturbance_levels=[0.0, 10.0, 20.0])
+    assert obj.n_scenarios == 9
+    per = np.asarray(obj.per_scenario(jnp.array([400.0])))
+    assert per.shape == (9,) and np.all(np.isfinite(per))
+    # more disturbance, more error, for every sampled plant
+    assert np.all(per[6:] > per[3:6]) and np.all(per[3:6] > per[:3])
+    worst = tune.objective(SCN, "pid", ["Kp"], uncertainty=0.1, n_uncertain=3,
+                           disturbance_levels=[0.0, 10.0, 20.0], aggregate="max")
+    np.testing.assert_allclose(worst(jnp.array([400.0])), per.max(), rtol=1e-12)
+    np.testing.assert_allclose(obj(jnp.array([400.0])), per.mean(), rtol=1e-12)
+
+
+def test_half_the_swarm_diverges_without_poisoning_the_run():
+    # Kd up to 1e5 with RK4 at dt = 1e-3: dt * Kd beyond RK4's stability limit (~2.8) diverges
+    obj = tune.objective(SCN, "pid", ["Kd"], bounds={"Kd": (10.0, 1e6)})
+    pso = tune.PSO(n_particles=16)
+    res = tune.run(pso, obj, jax.random.key(2), 3)
+    # the same first swarm, evaluated directly
+    box = tune.Box(lo=obj.search_lo, hi=obj.search_hi, z0=obj.z0)
+    first = pso.init(jax.random.split(jax.random.key(2))[0], box).x
+    costs = np.asarray(jax.vmap(obj.search_cost)(first))
+    diverged_first = int(np.sum(~np.isfinite(costs)))
+    assert 4 <= diverged_first <= 12, costs  # about half
+    assert int(res.history["n_diverged"][0]) == diverged_first
+    assert res.n_diverged == int(res.history["n_diverged"].sum()) >= diverged_first
+    assert np.isfinite(res.best_cost) and res.best_cost <= np.nanmin(costs[np.isfinite(costs)])
+    for key in ("best", "mean"):
+        assert not np.any(np.isnan(res.history[key]))
+    assert np.all(np.isfinite(res.history["best"]))
+
+
+def test_pso_tuning_improves_on_the_starting_gains(pid_objective):
+    res = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4)
+    start = float(pid_objective.search_cost(pid_objective.z0))
+    assert res.best_cost < 0.9 * start
+    again = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4)
+    assert again.compile_s == 0.0  # the compiled loop is reused within the process
+    assert again.best_cost == res.best_cost
+    np.testing.assert_array_equal(again.history["best"], res.history["best"])
+    assert set(res.best_params) == {"Kp", "Kd"} and res.devices >= 1
+
+
+def test_checkpointed_chunks_reproduce_an_unchunked_run(tmp_path):
+    whole = tune.run(tune.GA(population=6), tune.FunctionObjective(lambda x: jnp.sum(x**2), [(-1, 1)] * 2),
+                     jax.random.key(4), 9, checkpoint_every=9)
+    ckpt = tmp_path / "ga.ckpt"
+    part = tune.run(tune.GA(population=6), tune.FunctionObjective(lambda x: jnp.sum(x**2), [(-1, 1)] * 2),
+                    jax.random.key(4), 9, checkpoint=str(ckpt), checkpoint_every=2)
+    assert ckpt.exists()
+    np.testing.assert_array_equal(part.history["best"], whole.history["best"])
+    assert part.best_cost == whole.best_cost
+
+
+def _cli(args, env=None, **kw):
+    return subprocess.run([sys.executable, "-m", "jaxctrl.cli", *args], capture_output=True,
+                          text=True, env=env, **kw)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--bounds", "Kp=10:5"], "lo < hi"),
+    (["--bounds", "Kp=1:nan"], "finite"),
+    (["--params", "Kp,Kz"], "unknown gain 'Kz'"),
+    (["--budget", "3"], "below one iteration"),
+    (["--tuner", "pso,annealing"], "valid tuners"),
+])
+def test_tune_cli_errors_are_one_line_and_exit_2(args, message, tmp_path):
+    out = _cli(["tune", "--controller", "pid", "--params", "Kp,Kd", *args, "--out", str(tmp_path)])
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], out.stderr
+
+
+def test_sigkill_then_resume_reaches_the_uninterrupted_result(tmp_path):
+    env = dict(os.environ, JAXCTRL_CACHE_DIR=str(tmp_path / "xla"))
+    common = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--t1", "1.5", "--tuner", "pso",
+              "--population", "8", "--budget", "640", "--seed", "3", "--checkpoint-every", "1",
+              "--no-progress"]
+    full = _cli([*common, "--out", str(tmp_path / "full")], env=env, timeout=600)
+    assert full.returncode == 0, full.stderr
+    ckpt = tmp_path / "run.ckpt"
+    proc = subprocess.Popen([sys.executable, "-m", "jaxctrl.cli", *common, "--out",
+                             str(tmp_path / "resumed"), "--checkpoint", str(ckpt)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    target = tmp_path / "run.ckpt.pso"
+    deadline = time.time() + 300
+    while not target.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    import pickle
+
+    with open(target, "rb") as fh:
+        interrupted_at = pickle.load(fh)["next_iter"]
+    assert 1 <= interrupted_at < 80  # killed mid-run
+    resumed = _cli([*common, "--out", str(tmp_path / "resumed"), "--checkpoint", str(ckpt),
+                    "--resume"], env=env, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr
+    a = json.loads((tmp_path / "full" / "result.json").read_text())["pso"]
+    b = json.loads((tmp_path / "resumed" / "result.json").read_text())["pso"]
+    assert a["best_cost"] == b["best_cost"] and a["best_params"] == b["best_params"]
+    assert a["history"]["best"] == b["history"]["best"]
+    assert a["history"]["mean"] == b["history"]["mean"] and a["n_diverged"] == b["n_diverged"]
+
+
+_SHARDED = """
+import jax, jax.numpy as jnp, numpy as np, jaxctrl
+from jaxctrl import tune
+assert len(jax.devices()) == 4, jax.devices()
+scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.5)
+obj = tune.objective(scn, "pid", ["Kp", "Kd"])
+one = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3, devices=1)
+four = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3)
+assert four.devices == 4 and one.devices == 1
+np.testing.assert_allclose(four.history["best"], one.history["best"], rtol=1e-12)
+np.testing.assert_allclose(four.best_theta, one.best_theta, rtol=1e-12)
+print("OK", four.best_cost)
+"""
+
+
+def test_sharded_swarm_matches_the_unsharded_run():
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4")
+    out = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0 and "OK" in out.stdout, out.stderr[-3000:]
