@@ -88,8 +88,10 @@ def _build_parser():
                       help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
     from .cli_tune import add_parser as add_tune_parser
+    from .cli_tune import add_study_parser
 
     add_tune_parser(sub, _UsageError)
+    add_study_parser(sub)
     return parser
 
 
@@ -235,6 +237,10 @@ def main(argv=None) -> int:
             from .cli_tune import cmd_tune
 
             return cmd_tune(args, _UsageError)
+        if args.command == "study":
+            from .cli_tune import cmd_study
+
+            return cmd_study(args, _UsageError)
         return _cmd_simulate(args)
     except _UsageError as err:
         print(f"jaxctrl: error: {err}", file=sys.stderr)

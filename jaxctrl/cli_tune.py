@@ -181,3 +181,44 @@ def table(results, params) -> str:
                      *[f"{r.best_params[p]:.5g}" if math.isfinite(r.best_params[p]) else "nan"
                        for p in params]])
     return "\n".join("| " + " | ".join(row) + " |" for row in rows)
+
+
+def add_study_parser(sub):
+    from .tune.study import TABLES
+
+    p = sub.add_parser("study", help="re-run the thesis's tuning tables and check its orderings")
+    p.add_argument("--tables", default=",".join(TABLES), metavar="A,B",
+                   help=f"comma list of {', '.join(TABLES)} (default all)")
+    p.add_argument("--budget", type=int, default=150, metavar="EVALS",
+                   help="evaluations per tuning (default 150)")
+    p.add_argument("--t1", type=float, default=2.0, help="horizon [s] (default 2; step at 1 s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results/study", metavar="DIR")
+    return p
+
+
+def cmd_study(args, usage_error) -> int:
+    import sys
+
+    from .tune import study
+
+    tables = [t.strip() for t in args.tables.split(",") if t.strip()]
+    unknown = [t for t in tables if t not in study.TABLES]
+    if not tables or unknown:
+        raise usage_error(f"--tables: unknown {unknown or 'empty list'}; valid tables are "
+                          f"{', '.join(study.TABLES)}")
+    if args.budget < 15:
+        raise usage_error(f"--budget must be >= 15 (one population), got {args.budget}")
+
+    def progress(table, elapsed):
+        print(f"  {table} done ({elapsed:.0f} s)", file=sys.stderr)
+
+    results = study.run_study(args.budget, args.t1, tables, args.seed, progress=progress)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "study.json").write_text(json.dumps(results, indent=1, default=float))
+    text = study.format_tables(results)
+    (out / "study.md").write_text(text + "\n")
+    print(text)
+    print(f"wrote {out}/study.json, study.md")
+    return 0

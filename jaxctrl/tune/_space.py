@@ -115,12 +115,14 @@ def parse_bounds(controller: str, addresses, bounds, theta0, nonnegative) -> tup
 def encode(theta, log_mask):
     """Natural gains -> search coordinates z."""
     theta = jnp.asarray(theta)
+    log_mask = jnp.broadcast_to(log_mask, theta.shape)
     return jnp.where(log_mask, jnp.log(jnp.where(log_mask, theta, 1.0)), theta)
 
 
 def decode(z, log_mask):
     """Search coordinates z -> natural gains."""
     z = jnp.asarray(z)
+    log_mask = jnp.broadcast_to(log_mask, z.shape)
     return jnp.where(log_mask, jnp.exp(jnp.where(log_mask, z, 0.0)), z)
 
 

@@ -11,7 +11,8 @@ the current gains, the rest uniform in the box. A start whose cost is +inf (the 
 diverged) or whose gradient is not finite steps back halfway towards its own best point and
 restarts its optimiser moments there, so divergence never produces NaN.
 
-For the discontinuous laws (sign switching, Coulomb friction) use the smooth variants (tanh
+Gradients larger than 1e100 (chaotic rollouts) are rescaled to unit max-norm before the
+optimiser sees them. For the discontinuous laws (sign switching, Coulomb friction) use the smooth variants (tanh
 switching, `Friction(smooth=True)`) to get informative gradients.
 """
 
@@ -80,6 +81,10 @@ class Gradient(AbstractTuner):
         start_best_j = jnp.where(improved, costs, state.start_best_j)
         ok = jnp.isfinite(costs) & jnp.all(jnp.isfinite(grads), axis=1)
         grads = jnp.where(ok[:, None], grads, 0.0)
+        # a chaotic rollout can give finite gradients of 1e190 whose squares (Adam's second
+        # moment) overflow to inf and freeze the step: keep only their direction
+        largest = jnp.max(jnp.abs(grads), axis=1, keepdims=True)
+        grads = jnp.where(largest > 1e100, grads / jnp.where(largest > 1e100, largest, 1.0), grads)
         updates, opt_state = jax.vmap(self._opt.update)(grads, state.opt_state, z)
         stepped = box.clip(optax.apply_updates(z, updates))
         fresh = jax.vmap(self._opt.init)(z)

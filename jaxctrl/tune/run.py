@@ -125,6 +125,25 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices)
 _COMPILED: dict = {}
 
 
+@eqx.filter_jit
+def _batch_costs(objective, z, n_devices):
+    class _NoGrad:
+        needs_grad = False
+
+    return _evaluate(_NoGrad, objective, z, n_devices)[0]
+
+
+def evaluate(objective, theta, devices: Optional[int] = None):
+    """Costs of a batch of natural gain vectors theta (N, d) in one compiled, vmapped call,
+    sharded over `devices` (default: all) like a tuner's population: a gain sweep."""
+    theta = jnp.asarray(theta)
+    if theta.ndim != 2 or theta.shape[1] != objective.dim:
+        raise ValueError(f"tune.evaluate: parameter 'theta' must have shape (N, {objective.dim}), "
+                         f"got {tuple(theta.shape)}")
+    n_devices = len(jax.devices()) if devices is None else int(devices)
+    return _batch_costs(objective, objective.encode(theta), n_devices)
+
+
 def _compiled_chunk(args, length, n_devices):
     """The compiled chunk for these argument shapes, and the seconds spent compiling it."""
     dynamic, static = eqx.partition(args, eqx.is_array)

@@ -1,0 +1,233 @@
+"""The thesis's tuning tables re-run at reduced budget, beside the printed values.
+
+`run_study(budget, t1, tables)` re-tunes, with jaxctrl's tuners and objectives:
+
+| key        | thesis tables            | what                                                     |
+|------------|--------------------------|----------------------------------------------------------|
+| single_pd_pid | 2.3.1-2.3.4, 2.7.1-2.7.2 | PD vs PID x IATE/ISE/ISTE x Nelder-Mead/GA/PSO, single link, 10 % |
+| single_levels | 2.3.4-2.3.9, 2.7.3    | GA and PSO PID (ISTE) over 0-50 % step disturbances       |
+| bsmc_levels   | 2.7.4                 | BSMC (ISTE, PSO) over 0-50 %, single link                 |
+| two_link_pid  | 3.4.2                 | PID x IATE/ISE/ISTE (PSO), 2-DOF arm, 10 %                |
+| two_link_smc  | 3.4.3-3.4.5           | SMC, SMCB, PIDSMCB (ISTE, PSO) and PID, 2-DOF arm, 10 %   |
+| two_link_tuners | (2.2, Ch 3)         | Nelder-Mead vs GA vs PSO on PIDSMCB (ISTE)                |
+| three_link_pid | 3.5.1                | PID (ISTE, PSO), 3-DOF arm, 10 %                          |
+
+and checks the orderings the thesis claims (`orderings`): ISTE gives the smallest objective
+value, then ISE, then IATE; GA and PSO reach a cost <= Nelder-Mead's; PID <= PD; PIDSMCB <= PID;
+the BSMC cost grows with the disturbance level. Gains are shared by all joints (one value per
+gain) to keep the search small; budgets are a fraction of the thesis's. Absolute J values are
+not comparable (the thesis's horizons, references and single-link torque scale are not given,
+NOTES.md items 10-12); the orderings are.
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import numpy as np
+
+from .. import scenarios as _scenarios
+from ..thesis import tables as _thesis_tables
+from .ga import GA
+from .nelder_mead import NelderMead
+from .objective import objective as _objective
+from .pso import PSO
+from .run import run as _run
+
+CRITERIA = ("iate", "ise", "iste")
+SINGLE_BOUNDS = {"Kp": (1e-2, 1e3), "Ki": (1e-2, 1e3), "Kd": (1e-1, 1e3), "lam1": (0.1, 100.0),
+                 "K_w": (1.0, 2000.0), "phi": (1e-3, 1.0)}
+ARM_BOUNDS = {"Kp": (1.0, 1e4), "Ki": (1.0, 1e4), "Kd": (1.0, 1e4), "lam": (0.1, 2000.0),
+              "K_w": (1.0, 1e4), "phi": (1e-3, 2.0)}
+TABLES = ("single_pd_pid", "single_levels", "bsmc_levels", "two_link_pid", "two_link_smc",
+          "two_link_tuners", "three_link_pid")
+PARAMS = {"pd": ("Kp", "Kd"), "pid": ("Kp", "Ki", "Kd"), "smc": ("lam", "K_w"),  # phi = 1 (2.23)
+          "smcb": ("lam", "K_w", "phi"), "pidsmcb": ("Kp", "Ki", "Kd", "K_w", "phi"),
+          "bsmc": ("lam1", "K_w", "phi")}
+
+
+def _tuner(name, budget):
+    if name == "nelder_mead":
+        return NelderMead(n_starts=1), budget
+    size = 15
+    return (PSO(n_particles=size) if name == "pso" else GA(population=size)), max(1, budget // size)
+
+
+def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent=None):
+    overrides = {"t1": t1}
+    if percent is not None:
+        overrides["disturbance_percent"] = percent
+    scn = _scenarios.make(scenario_name, **overrides)
+    bounds_table = SINGLE_BOUNDS if scenario_name.startswith("single") else ARM_BOUNDS
+    params = PARAMS[controller]
+    obj = _objective(scn, controller, params, cost=cost, bounds={p: bounds_table[p] for p in params})
+    tuner, n_iters = _tuner(tuner_name, budget)
+    res = _run(tuner, obj, jax.random.key(seed), n_iters, progress=False)
+    return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
+                percent=percent, best_cost=res.best_cost, best_params=res.best_params,
+                n_evals=res.n_evals, wall_s=res.wall_s, compile_s=res.compile_s,
+                n_diverged=res.n_diverged)
+
+
+def _thesis_j(table_id, column):
+    """The printed objective value in `column` of a thesis table (None if absent)."""
+    tab = _thesis_tables().get(table_id)
+    if tab is None:
+        return None
+    for row in tab["rows"]:
+        if row["label"].lower().startswith("objective"):
+            cols = tab["columns"]
+            return row["values"][cols.index(column)] if column in cols else None
+    return None
+
+
+def _rows(table, budget, t1, seed):
+    rows = []
+    if table == "single_pd_pid":
+        ids = {("pd", "nelder_mead"): "2.3.1", ("pid", "nelder_mead"): "2.3.2",
+               ("pd", "ga"): "2.3.3", ("pid", "ga"): "2.3.4", ("pd", "pso"): "2.7.1",
+               ("pid", "pso"): "2.7.2"}
+        for (ctrl, tuner), tid in ids.items():
+            for cost in CRITERIA:
+                r = _tune("single_link_ch2", ctrl, cost, tuner, budget, t1, seed)
+                r.update(thesis_table=tid, thesis_j=_thesis_j(tid, cost.upper()))
+                rows.append(r)
+    elif table in ("single_levels", "bsmc_levels"):
+        levels = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
+        specs = ([("pid", "ga"), ("pid", "pso")] if table == "single_levels" else [("bsmc", "pso")])
+        ga_ids = {0.0: "2.3.5", 10.0: "2.3.4", 20.0: "2.3.6", 30.0: "2.3.7", 40.0: "2.3.8", 50.0: "2.3.9"}
+        for ctrl, tuner in specs:
+            for level in levels:
+                r = _tune("single_link_ch2", ctrl, "iste", tuner, budget, t1, seed, percent=level)
+                if ctrl == "bsmc":
+                    tid, j = "2.7.4", _level_j("2.7.4", level)
+                elif tuner == "ga":
+                    tid, j = ga_ids[level], _thesis_j(ga_ids[level], "ISTE")
+                else:
+                    tid, j = "2.7.3", _level_j("2.7.3", level)
+                r.update(thesis_table=tid, thesis_j=j)
+                rows.append(r)
+    elif table == "two_link_pid":
+        for cost in CRITERIA:
+            r = _tune("two_link_ch3", "pid", cost, "pso", budget, t1, seed)
+            r.update(thesis_table="3.4.2", thesis_j=_thesis_j("3.4.2", cost.upper()))
+            rows.append(r)
+    elif table == "two_link_smc":
+        for ctrl, tid in (("pid", "3.4.2"), ("smc", "3.4.3"), ("smcb", "3.4.4"), ("pidsmcb", "3.4.5")):
+            r = _tune("two_link_ch3", ctrl, "iste", "pso", budget, t1, seed)
+            col = "ISTE" if ctrl == "pid" else "10%dis"
+            r.update(thesis_table=tid, thesis_j=_thesis_j(tid, col))
+            rows.append(r)
+    elif table == "two_link_tuners":
+        for tuner in ("nelder_mead", "ga", "pso"):
+            r = _tune("two_link_ch3", "pidsmcb", "iste", tuner, budget, t1, seed)
+            r.update(thesis_table="3.4.5", thesis_j=_thesis_j("3.4.5", "10%dis"))
+            rows.append(r)
+    elif table == "three_link_pid":
+        r = _tune("three_link_ch3", "pid", "iste", "pso", budget, t1, seed)
+        r.update(thesis_table="3.5.1", thesis_j=_thesis_j("3.5.1", "ISTE"))
+        rows.append(r)
+    return rows
+
+
+def _level_j(table_id, level):
+    tab = _thesis_tables()[table_id]
+    j_col = tab["columns"].index("J")
+    for row in tab["rows"]:
+        if float(row["label"]) == level:
+            return row["values"][j_col]
+    return None
+
+
+def _find(rows, **match):
+    return [r for r in rows if all(r.get(k) == v for k, v in match.items())]
+
+
+def orderings(results: dict) -> list[dict]:
+    """The thesis's ordering claims, each with `holds` (True/False) and the numbers."""
+    out = []
+
+    def claim(text, holds, detail):
+        out.append(dict(claim=text, holds=bool(holds), detail=detail))
+
+    rows = results.get("single_pd_pid", [])
+    for ctrl in ("pd", "pid"):
+        for tuner in ("nelder_mead", "ga", "pso"):
+            j = {r["cost"]: r["best_cost"] for r in _find(rows, controller=ctrl, tuner=tuner)}
+            if len(j) == 3:
+                claim(f"single link {ctrl.upper()} / {tuner}: J(ISTE) < J(ISE) < J(IATE)",
+                      j["iste"] < j["ise"] < j["iate"], j)
+        for cost in CRITERIA:
+            j = {r["tuner"]: r["best_cost"] for r in _find(rows, controller=ctrl, cost=cost)}
+            if len(j) == 3:
+                claim(f"single link {ctrl.upper()} {cost.upper()}: GA and PSO <= Nelder-Mead",
+                      j["ga"] <= j["nelder_mead"] and j["pso"] <= j["nelder_mead"], j)
+    for tuner in ("nelder_mead", "ga", "pso"):
+        for cost in CRITERIA:
+            pd = _find(rows, controller="pd", tuner=tuner, cost=cost)
+            pid = _find(rows, controller="pid", tuner=tuner, cost=cost)
+            if pd and pid:
+                claim(f"single link {tuner} {cost.upper()}: PID <= PD",
+                      pid[0]["best_cost"] <= pd[0]["best_cost"],
+                      {"pd": pd[0]["best_cost"], "pid": pid[0]["best_cost"]})
+    rows = results.get("two_link_pid", [])
+    j = {r["cost"]: r["best_cost"] for r in rows}
+    if len(j) == 3:
+        claim("2-DOF PID (PSO): J(ISTE) < J(ISE) < J(IATE)", j["iste"] < j["ise"] < j["iate"], j)
+    rows = results.get("two_link_smc", [])
+    j = {r["controller"]: r["best_cost"] for r in rows}
+    if "pid" in j and "pidsmcb" in j:
+        claim("2-DOF ISTE (PSO): PIDSMCB <= PID", j["pidsmcb"] <= j["pid"], j)
+    if {"smc", "smcb", "pidsmcb"} <= set(j):
+        claim("2-DOF ISTE (PSO): PIDSMCB <= SMCB <= SMC (the thesis's J order, Tables 3.4.3-5)",
+              j["pidsmcb"] <= j["smcb"] <= j["smc"], j)
+    rows = results.get("two_link_tuners", [])
+    j = {r["tuner"]: r["best_cost"] for r in rows}
+    if len(j) == 3:
+        claim("2-DOF PIDSMCB ISTE: GA and PSO <= Nelder-Mead",
+              j["ga"] <= j["nelder_mead"] and j["pso"] <= j["nelder_mead"], j)
+    rows = results.get("bsmc_levels", [])
+    if rows:
+        costs = [r["best_cost"] for r in sorted(rows, key=lambda r: r["percent"])]
+        claim("single link BSMC (Table 2.7.4): J grows with the disturbance level",
+              all(a <= b for a, b in zip(costs, costs[1:])), costs)
+    return out
+
+
+def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, progress=None) -> dict:
+    """Re-tune the thesis's tables (see module doc); returns {table: rows, "orderings": [...]}."""
+    unknown = [t for t in tables if t not in TABLES]
+    if unknown:
+        raise ValueError(f"study: unknown table(s) {unknown}; valid tables are {list(TABLES)}")
+    if not isinstance(budget, int) or budget < 15:
+        raise ValueError(f"study: parameter 'budget' must be an integer >= 15 (one population), got {budget!r}")
+    results = {}
+    start = time.perf_counter()
+    for table in tables:
+        results[table] = _rows(table, budget, t1, seed)
+        if progress:
+            progress(table, time.perf_counter() - start)
+    results["orderings"] = orderings(results)
+    return results
+
+
+def format_tables(results: dict) -> str:
+    lines = []
+    for table, rows in results.items():
+        if table == "orderings":
+            continue
+        lines += [f"\n### {table}", "",
+                  "| controller | cost | tuner | dist % | J (jaxctrl) | J (thesis) | table | gains (jaxctrl) |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in rows:
+            gains = ", ".join(f"{k}={v:.4g}" for k, v in r["best_params"].items())
+            thesis = "-" if r["thesis_j"] is None else f"{r['thesis_j']:.4g}"
+            pct = "10" if r["percent"] is None else f"{r['percent']:g}"
+            lines.append(f"| {r['controller']} | {r['cost'].upper()} | {r['tuner']} | {pct} | "
+                         f"{r['best_cost']:.4g} | {thesis} | {r['thesis_table']} | {gains} |")
+    lines += ["", "### orderings claimed by the thesis", ""]
+    for o in results.get("orderings", []):
+        lines.append(f"- [{'holds' if o['holds'] else 'does not hold'}] {o['claim']}: "
+                     f"{np.round(list(o['detail'].values()) if isinstance(o['detail'], dict) else o['detail'], 8).tolist()}")
+    return "\n".join(lines)
