@@ -1,0 +1,42 @@
+"""The thesis tuning study: its ordering checks and a reduced run."""
+
+import pytest
+
+from jaxctrl.tune import study
+
+
+def _row(**kw):
+    base = dict(scenario="s", percent=None, best_params={}, thesis_j=None, thesis_table="x")
+    return {**base, **kw}
+
+
+def test_orderings_report_what_holds_and_what_does_not():
+    rows = [_row(controller=c, tuner=t, cost=k, best_cost=j)
+            for (c, t, k, j) in [("pid", "nelder_mead", "iate", 3.0), ("pid", "nelder_mead", "ise", 2.0),
+                                 ("pid", "nelder_mead", "iste", 1.0), ("pid", "ga", "iate", 2.5),
+                                 ("pid", "ga", "ise", 1.5), ("pid", "ga", "iste", 1.2),
+                                 ("pid", "pso", "iate", 2.0), ("pid", "pso", "ise", 2.5),
+                                 ("pid", "pso", "iste", 0.5)]]
+    levels = [_row(controller="bsmc", tuner="pso", cost="iste", percent=p, best_cost=j)
+              for p, j in [(0.0, 1.0), (10.0, 2.0), (20.0, 1.5)]]
+    out = {o["claim"]: o["holds"] for o in study.orderings({"single_pd_pid": rows, "bsmc_levels": levels})}
+    assert out["single link PID / nelder_mead: J(ISTE) < J(ISE) < J(IATE)"] is True
+    assert out["single link PID / pso: J(ISTE) < J(ISE) < J(IATE)"] is False
+    assert out["single link PID IATE: GA and PSO <= Nelder-Mead"] is True
+    assert out["single link PID ISTE: GA and PSO <= Nelder-Mead"] is False  # GA 1.2 > NM 1.0
+    assert out["single link BSMC (Table 2.7.4): J grows with the disturbance level"] is False
+
+
+def test_study_validates_its_arguments():
+    with pytest.raises(ValueError, match="unknown table"):
+        study.run_study(tables=("chapter9",))
+    with pytest.raises(ValueError, match="budget"):
+        study.run_study(budget=3)
+
+
+@pytest.mark.slow
+def test_reduced_study_runs_and_prints_beside_the_thesis():
+    res = study.run_study(budget=15, t1=1.2, tables=("two_link_pid",))
+    assert len(res["two_link_pid"]) == 3 and res["orderings"]
+    text = study.format_tables(res)
+    assert "3.4.2" in text and "0.5506" in text  # the thesis's IATE J beside ours
