@@ -18,6 +18,7 @@ process so that every ratio compares runs on the same machine at the same moment
    and best cost against wall time for `tune.Gradient` beside `tune.PSO` at the same budget.
 
     python benchmarks/tuning.py [--host-devices 2] [--sizes 1,16,256,1024,4096,16384]
+                                [--sizes-long 256,4096]
                                 [--out benchmarks/results/tuning.json]
 
 `--host-devices K` splits the CPU into K JAX devices (XLA_FLAGS, set before jax is imported)
@@ -44,8 +45,8 @@ def _args():
     p.add_argument("--scipy-iters", type=int, default=1)
     p.add_argument("--t1", type=float, default=5.0)
     p.add_argument("--dt", type=float, default=1e-3)
-    p.add_argument("--sizes", default="1,16,256,1024,4096,16384")
-    p.add_argument("--horizons", default="1,5")
+    p.add_argument("--sizes", default="1,16,256,1024,4096,16384", help="swarm sizes at 1 s")
+    p.add_argument("--sizes-long", default="256,4096", help="swarm sizes at --t1 (5 s)")
     p.add_argument("--out", default="benchmarks/results/tuning.json")
     return p.parse_args()
 
@@ -177,10 +178,10 @@ def vector_field_flops(obj, n=64):
     return float(cost["flops"]) / n, float(cost.get("transcendentals", 0.0)) / n
 
 
-def throughput(args, save_every, sizes, horizons):
+def throughput(args, save_every, plan):
     rows = []
     peaks = {"float64": machine_peak(jnp.float64), "float32": machine_peak(jnp.float32)}
-    for horizon in horizons:
+    for horizon, sizes in plan:
         scn = jaxctrl.scenarios.make("two_link_ch3", t1=horizon, dt=args.dt)
         for dtype in (jnp.float64, jnp.float32):
             obj = tune.objective(scn, "pidsmcb", PARAMS["pidsmcb"], save_every=save_every, dtype=dtype)
@@ -258,8 +259,9 @@ def main():
     results["pso"] = {}
     for law in args.laws.split(","):
         results["pso"][law], _ = pso_comparison(law, args, save_every)
-    rows, peaks = throughput(args, save_every, [int(s) for s in args.sizes.split(",")],
-                             [float(h) for h in args.horizons.split(",")])
+    plan = [(1.0, [int(s) for s in args.sizes.split(",")]),
+            (args.t1, [int(s) for s in args.sizes_long.split(",") if s])]
+    rows, peaks = throughput(args, save_every, plan)
     results["throughput"] = rows
     results["peak_flops_per_s"] = peaks
     results["gradient"] = gradient_cost(args, save_every)

@@ -156,7 +156,8 @@ def cmd_tune(args, usage_error) -> int:
         n_iters = args.budget // tuner.population_size(objective.dim)
         checkpoint = f"{args.checkpoint}.{name}" if args.checkpoint else None
         results[name] = tune.run(tuner, objective, jax.random.key(args.seed), n_iters,
-                                 checkpoint=checkpoint, checkpoint_every=args.checkpoint_every,
+                                 checkpoint=checkpoint,
+                                 checkpoint_every=args.checkpoint_every if checkpoint else None,
                                  resume=args.resume, progress=not args.no_progress)
     payload = {name: r.as_dict() for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))

@@ -2,7 +2,8 @@
 
 Each iteration is ask -> one vmapped evaluation of the whole population (value and gradient
 for gradient tuners) -> tell, inside a `lax.scan` compiled once per (tuner, objective) shape.
-The scan runs in chunks of `checkpoint_every` iterations; iteration i draws its randomness
+With a checkpoint file the scan runs in chunks of `checkpoint_every` iterations (without one,
+the whole run is one scan); iteration i draws its randomness
 from `fold_in(key, i)`, so a run split into chunks, or stopped and resumed from a checkpoint,
 computes exactly what an uninterrupted run computes. Progress is reported from inside the
 compiled loop through a host callback. The population axis is sharded over `devices`
@@ -203,13 +204,14 @@ def _progress_sink(progress, n_iters, label):
 
 
 def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
-        checkpoint: Optional[str] = None, checkpoint_every: int = 10, resume: bool = False,
+        checkpoint: Optional[str] = None, checkpoint_every: Optional[int] = None, resume: bool = False,
         devices: Optional[int] = None, progress=None) -> TuneResult:
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
-    checkpoint: a file written atomically every `checkpoint_every` iterations (tuner state,
-        key, history); with `resume=True` an existing checkpoint of the same run continues it,
-        reaching exactly the result of an uninterrupted run.
+    checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
+        tuner state, key, history); with `resume=True` an existing checkpoint of the same run
+        continues it, reaching exactly the result of an uninterrupted run. Without a checkpoint
+        the whole run is one compiled `lax.scan` (unless `checkpoint_every` splits it).
     devices: shard the population over the first `devices` devices (default: all).
     progress: True (a tqdm bar), False, a function (iteration, best_cost), or None (a bar when
         stderr is a terminal).
@@ -221,6 +223,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
                          f"(or be a FunctionObjective), got {type(objective).__name__}")
     if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
         raise ValueError(f"tune.run: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
+    if checkpoint_every is None:
+        checkpoint_every = 10 if checkpoint else n_iters
     if not isinstance(checkpoint_every, (int, np.integer)) or checkpoint_every < 1:
         raise ValueError(f"tune.run: parameter 'checkpoint_every' must be an integer >= 1, got {checkpoint_every!r}")
     n_available = len(jax.devices())
