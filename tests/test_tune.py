@@ -200,3 +200,16 @@ def test_sharded_swarm_matches_the_unsharded_run():
     out = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True,
                          env=env, timeout=600)
     assert out.returncode == 0 and "OK" in out.stdout, out.stderr[-3000:]
+
+
+@pytest.mark.slow
+def test_default_tune_command_runs_all_four_tuners(tmp_path):
+    out = _cli(["tune", "--out", str(tmp_path), "--no-progress"], timeout=900)
+    assert out.returncode == 0, out.stderr
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert set(result) == {"pso", "ga", "nelder_mead", "gradient"}
+    for name, r in result.items():
+        assert r["n_evals"] == 300 and np.isfinite(r["best_cost"]) and r["devices"] >= 1
+        assert set(r["best_params"]) == {"Kp", "Ki", "Kd", "K_w", "phi"}
+        assert len(r["history"]["best"]) == 300 // {"pso": 20, "ga": 20}.get(name, 4)
+    assert (tmp_path / "tuning.png").stat().st_size > 10_000

@@ -36,7 +36,7 @@ from .pso import PSO
 from .run import run as _run
 
 CRITERIA = ("iate", "ise", "iste")
-SINGLE_BOUNDS = {"Kp": (1e-2, 1e3), "Ki": (1e-2, 1e3), "Kd": (1e-1, 1e3), "lam1": (0.1, 100.0),
+SINGLE_BOUNDS = {"Kp": (1e-2, 1e4), "Ki": (1e-2, 1e4), "Kd": (1e-1, 2e3), "lam1": (0.1, 100.0),
                  "K_w": (1.0, 2000.0), "phi": (1e-3, 1.0)}
 ARM_BOUNDS = {"Kp": (1.0, 1e4), "Ki": (1.0, 1e4), "Kd": (1.0, 1e4), "lam": (0.1, 2000.0),
               "K_w": (1.0, 1e4), "phi": (1e-3, 2.0)}
@@ -144,8 +144,17 @@ def _find(rows, **match):
     return [r for r in rows if all(r.get(k) == v for k, v in match.items())]
 
 
+TIE = 1e-3  # a <= b holds when a <= b (1 + TIE): equal optima found to 0.1 % are ties
+
+
+def _le(a, b):
+    return a <= b * (1 + TIE)
+
+
 def orderings(results: dict) -> list[dict]:
-    """The thesis's ordering claims, each with `holds` (True/False) and the numbers."""
+    """The thesis's ordering claims, each with `holds` (True/False) and the numbers.
+
+    "<=" claims count ties within 0.1 % (`TIE`) as holding; "<" claims are strict."""
     out = []
 
     def claim(text, holds, detail):
@@ -162,14 +171,14 @@ def orderings(results: dict) -> list[dict]:
             j = {r["tuner"]: r["best_cost"] for r in _find(rows, controller=ctrl, cost=cost)}
             if len(j) == 3:
                 claim(f"single link {ctrl.upper()} {cost.upper()}: GA and PSO <= Nelder-Mead",
-                      j["ga"] <= j["nelder_mead"] and j["pso"] <= j["nelder_mead"], j)
+                      _le(j["ga"], j["nelder_mead"]) and _le(j["pso"], j["nelder_mead"]), j)
     for tuner in ("nelder_mead", "ga", "pso"):
         for cost in CRITERIA:
             pd = _find(rows, controller="pd", tuner=tuner, cost=cost)
             pid = _find(rows, controller="pid", tuner=tuner, cost=cost)
             if pd and pid:
                 claim(f"single link {tuner} {cost.upper()}: PID <= PD",
-                      pid[0]["best_cost"] <= pd[0]["best_cost"],
+                      _le(pid[0]["best_cost"], pd[0]["best_cost"]),
                       {"pd": pd[0]["best_cost"], "pid": pid[0]["best_cost"]})
     rows = results.get("two_link_pid", [])
     j = {r["cost"]: r["best_cost"] for r in rows}
@@ -178,20 +187,20 @@ def orderings(results: dict) -> list[dict]:
     rows = results.get("two_link_smc", [])
     j = {r["controller"]: r["best_cost"] for r in rows}
     if "pid" in j and "pidsmcb" in j:
-        claim("2-DOF ISTE (PSO): PIDSMCB <= PID", j["pidsmcb"] <= j["pid"], j)
+        claim("2-DOF ISTE (PSO): PIDSMCB <= PID", _le(j["pidsmcb"], j["pid"]), j)
     if {"smc", "smcb", "pidsmcb"} <= set(j):
         claim("2-DOF ISTE (PSO): PIDSMCB <= SMCB <= SMC (the thesis's J order, Tables 3.4.3-5)",
-              j["pidsmcb"] <= j["smcb"] <= j["smc"], j)
+              _le(j["pidsmcb"], j["smcb"]) and _le(j["smcb"], j["smc"]), j)
     rows = results.get("two_link_tuners", [])
     j = {r["tuner"]: r["best_cost"] for r in rows}
     if len(j) == 3:
         claim("2-DOF PIDSMCB ISTE: GA and PSO <= Nelder-Mead",
-              j["ga"] <= j["nelder_mead"] and j["pso"] <= j["nelder_mead"], j)
+              _le(j["ga"], j["nelder_mead"]) and _le(j["pso"], j["nelder_mead"]), j)
     rows = results.get("bsmc_levels", [])
     if rows:
         costs = [r["best_cost"] for r in sorted(rows, key=lambda r: r["percent"])]
         claim("single link BSMC (Table 2.7.4): J grows with the disturbance level",
-              all(a <= b for a, b in zip(costs, costs[1:])), costs)
+              all(_le(a, b) for a, b in zip(costs, costs[1:])), costs)
     return out
 
 
@@ -228,6 +237,10 @@ def format_tables(results: dict) -> str:
                          f"{r['best_cost']:.4g} | {thesis} | {r['thesis_table']} | {gains} |")
     lines += ["", "### orderings claimed by the thesis", ""]
     for o in results.get("orderings", []):
-        lines.append(f"- [{'holds' if o['holds'] else 'does not hold'}] {o['claim']}: "
-                     f"{np.round(list(o['detail'].values()) if isinstance(o['detail'], dict) else o['detail'], 8).tolist()}")
+        detail = o["detail"]
+        if isinstance(detail, dict):
+            detail = ", ".join(f"{k}={v:.4g}" for k, v in detail.items())
+        else:
+            detail = ", ".join(f"{v:.4g}" for v in detail)
+        lines.append(f"- [{'holds' if o['holds'] else 'does not hold'}] {o['claim']}: {detail}")
     return "\n".join(lines)
