@@ -8,9 +8,10 @@ process so that every ratio compares runs on the same machine at the same moment
    jaxctrl `tune.PSO` (first run with compilation, then a second run that compiles nothing)
    against pyswarms `GlobalBestPSO` driving (a) a NumPy batch-vectorised RK4 objective and
    (b) a SciPy `solve_ivp` objective (RK45, rtol 1e-6, atol 1e-9: the boundary layers make the
-   loop stiff, and tighter tolerances take minutes per rollout), one rollout per particle (run for `--scipy-iters`
-   iterations and extrapolated to 50, marked as such), both written in
-   `benchmarks/_two_link_numpy.py` for the same plant and law.
+   loop stiff), one rollout per particle, both written in
+   `benchmarks/_two_link_numpy.py` for the same plant and law. solve_ivp takes tens of seconds
+   per rollout here, so `--scipy-rollouts` rollouts are timed and the 1500 of the budget
+   extrapolated (marked as such in the JSON).
 2. Throughput: particle-steps/s of one batched objective call against swarm size and horizon,
    float64 and float32, and the fraction of the machine's peak floating-point rate (FLOPs per
    call from XLA's cost analysis; the peak measured here with a large matmul).
@@ -42,7 +43,8 @@ def _args():
     p.add_argument("--laws", default="smcb,pidsmcb")
     p.add_argument("--particles", type=int, default=30)
     p.add_argument("--iters", type=int, default=50)
-    p.add_argument("--scipy-iters", type=int, default=1)
+    p.add_argument("--scipy-rollouts", type=int, default=3,
+                   help="solve_ivp rollouts timed; the 30 x 50 budget is extrapolated from them")
     p.add_argument("--t1", type=float, default=5.0)
     p.add_argument("--dt", type=float, default=1e-3)
     p.add_argument("--sizes", default="1,16,256,1024,4096,16384", help="swarm sizes at 1 s")
@@ -125,8 +127,11 @@ def pso_comparison(law, args, save_every):
 
     np.random.seed(0)
     numpy_s, numpy_cost, numpy_pos = pyswarms_run(numpy_objective, args.iters)
-    scipy_s, scipy_cost, _ = pyswarms_run(scipy_objective, args.scipy_iters)
-    scipy_full_s = scipy_s * args.iters / args.scipy_iters
+    z_probe = np.random.default_rng(1).uniform(lo, hi, (args.scipy_rollouts, lo.size))
+    start = time.perf_counter()
+    scipy_costs = scipy_objective(z_probe)
+    per_rollout = (time.perf_counter() - start) / args.scipy_rollouts
+    scipy_full_s = per_rollout * args.particles * args.iters
     # the same gains evaluated by both implementations (agreement of the two objectives)
     check = float(obj.search_cost(jnp.asarray(numpy_pos)))
     row = dict(
@@ -136,8 +141,11 @@ def pso_comparison(law, args, save_every):
         jaxctrl_best_cost=first.best_cost, jaxctrl_best_params=first.best_params,
         pyswarms_numpy_s=numpy_s, pyswarms_numpy_best_cost=numpy_cost,
         pyswarms_numpy_best_cost_in_jaxctrl=check,
-        pyswarms_scipy_s_extrapolated=scipy_full_s, pyswarms_scipy_iters_measured=args.scipy_iters,
-        pyswarms_scipy_best_cost_after_measured_iters=scipy_cost,
+        pyswarms_scipy_s_extrapolated=scipy_full_s, scipy_rollouts_timed=args.scipy_rollouts,
+        scipy_s_per_rollout=per_rollout,
+        scipy_vs_jaxctrl_cost_max_rel_difference=float(np.max(np.abs(
+            scipy_costs - np.asarray(jax.vmap(obj.search_cost)(jnp.asarray(z_probe))))
+            / np.abs(scipy_costs))),
         speedup_vs_numpy_second_run=numpy_s / second_total,
         speedup_vs_numpy_with_compile=numpy_s / first_total,
         speedup_vs_scipy_second_run=scipy_full_s / second_total,
@@ -147,7 +155,7 @@ def pso_comparison(law, args, save_every):
           f"(compile {first.compile_s:.2f} s), {second_total:.2f} s second; best {first.best_cost:.5g}\n"
           f"        pyswarms+NumPy {numpy_s:.2f} s best {numpy_cost:.5g} (x{row['speedup_vs_numpy_second_run']:.1f} "
           f"second run, x{row['speedup_vs_numpy_with_compile']:.1f} with compile); "
-          f"pyswarms+SciPy {scipy_full_s:.1f} s (extrapolated from {args.scipy_iters} it., "
+          f"pyswarms+SciPy {scipy_full_s:.0f} s (extrapolated from {args.scipy_rollouts} rollouts, "
           f"x{row['speedup_vs_scipy_second_run']:.0f})")
     return row, obj
 

@@ -6,7 +6,9 @@ in search coordinates (log gains), so a learning rate of 0.05 means steps of abo
 gain. dJ/dz is the derivative of the whole rollout (plant, controller, adaptation laws)
 with respect to the gains: reverse mode (`mode="reverse"`, memory bounded by checkpointing
 every saved sample) or forward mode (`mode="forward"`, one tangent per gain; cheaper for a
-handful of gains). `n_starts` descents run side by side (vmapped multi-start), the first from
+handful of gains); `mode="auto"` (default) takes forward mode up to 5 gains and reverse mode
+above (measured on pidsmcb, 5 s: a value-and-gradient costs 3.0 rollouts forward vs 8.4
+reverse for 5 gains, 13.8 vs 7.1 for 10). `n_starts` descents run side by side (vmapped multi-start), the first from
 the current gains, the rest uniform in the box. A start whose cost is +inf (the rollout
 diverged) or whose gradient is not finite steps back halfway towards its own best point and
 restarts its optimiser moments there, so divergence never produces NaN.
@@ -43,14 +45,14 @@ class Gradient(AbstractTuner):
 
     optimizer: Optional[optax.GradientTransformation] = eqx.field(static=True, default=None)
     n_starts: int = eqx.field(static=True, default=4)
-    mode: str = eqx.field(static=True, default="reverse")
+    mode: str = eqx.field(static=True, default="auto")
     needs_grad = True
     name = "gradient"
 
     def __check_init__(self):
         if not isinstance(self.n_starts, int) or self.n_starts < 1:
             raise ValueError(f"Gradient: parameter 'n_starts' must be an integer >= 1, got {self.n_starts!r}")
-        check_choice("Gradient", "mode", self.mode, ("reverse", "forward"))
+        check_choice("Gradient", "mode", self.mode, ("auto", "reverse", "forward"))
         if self.optimizer is not None and not isinstance(self.optimizer, optax.GradientTransformation):
             raise ValueError("Gradient: parameter 'optimizer' must be an optax.GradientTransformation, "
                              f"got {type(self.optimizer).__name__}")

@@ -84,7 +84,10 @@ def _evaluate(tuner, objective, z, n_devices):
     f = objective.search_cost
     if not tuner.needs_grad:
         return jax.vmap(f)(z)[:population], None
-    if getattr(tuner, "mode", "reverse") == "forward":
+    mode = getattr(tuner, "mode", "reverse")
+    if mode == "auto":
+        mode = "forward" if z.shape[1] <= 5 else "reverse"
+    if mode == "forward":
         if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
             f = dataclasses.replace(objective, autodiff="forward").search_cost
 
