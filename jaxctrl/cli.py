@@ -39,6 +39,11 @@ def _enable_compilation_cache():
     try:
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        # importing jaxctrl already ran small computations, which fixed JAX's cache (to none):
+        # reset it so that the directory above takes effect
+        from jax.experimental.compilation_cache import compilation_cache
+
+        compilation_cache.reset_cache()
     except Exception:  # an older jax without the persistent cache: run uncached
         pass
 
@@ -223,12 +228,12 @@ def main(argv=None) -> int:
     """Entry point of the `jaxctrl` console script."""
     argv = sys.argv[1:] if argv is None else argv
     try:
+        _enable_compilation_cache()  # before anything compiles: JAX fixes the cache at its first use
         parser = _build_parser()
         args = parser.parse_args(argv)
         if args.command is None:
             parser.print_help()
             return 0
-        _enable_compilation_cache()
         if args.command == "list":
             return _cmd_list(args)
         if args.command == "compare":

@@ -155,10 +155,13 @@ def cmd_tune(args, usage_error) -> int:
     for name, tuner in tuners.items():
         n_iters = args.budget // tuner.population_size(objective.dim)
         checkpoint = f"{args.checkpoint}.{name}" if args.checkpoint else None
+        # progress between chunks (no host callback inside): the compiled loop then goes to
+        # the persistent compilation cache and a repeated command does not recompile it
         results[name] = tune.run(tuner, objective, jax.random.key(args.seed), n_iters,
                                  checkpoint=checkpoint,
                                  checkpoint_every=args.checkpoint_every if checkpoint else None,
-                                 resume=args.resume, progress=not args.no_progress)
+                                 resume=args.resume, progress=not args.no_progress,
+                                 progress_every=None if args.no_progress else -(-n_iters // 10))
     payload = {name: r.as_dict() for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
     config = dict(scenario=args.scenario, controller=args.controller, params=list(objective.params),

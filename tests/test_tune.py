@@ -213,3 +213,14 @@ def test_default_tune_command_runs_all_four_tuners(tmp_path):
         assert set(r["best_params"]) == {"Kp", "Ki", "Kd", "K_w", "phi"}
         assert len(r["history"]["best"]) == 300 // {"pso": 20, "ga": 20}.get(name, 4)
     assert (tmp_path / "tuning.png").stat().st_size > 10_000
+
+
+def test_progress_between_chunks_gives_the_same_result(pid_objective):
+    seen = []
+    inside = tune.run(tune.PSO(n_particles=6), pid_objective, jax.random.key(7), 4,
+                      progress=lambda i, best: seen.append(("in", i)))
+    between = tune.run(tune.PSO(n_particles=6), pid_objective, jax.random.key(7), 4,
+                       progress=lambda i, best: seen.append(("out", i)), progress_every=2)
+    assert [i for k, i in seen if k == "in"] == [0, 1, 2, 3]  # from inside the compiled loop
+    assert [i for k, i in seen if k == "out"] == [1, 3]  # between chunks
+    np.testing.assert_array_equal(inside.history["best"], between.history["best"])

@@ -101,7 +101,7 @@ def _evaluate(tuner, objective, z, n_devices):
     return costs[:population], grads[:population]
 
 
-def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices):
+def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, report):
     def body(state, j):
         i = start + j
 
@@ -114,7 +114,8 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices)
             finite = jnp.isfinite(costs)
             count = jnp.sum(finite)
             mean = jnp.where(count > 0, jnp.sum(jnp.where(finite, costs, 0.0)) / jnp.maximum(count, 1), jnp.inf)
-            jax.debug.callback(_report, i, best)
+            if report:  # a host callback makes the executable uncacheable on disk
+                jax.debug.callback(_report, i, best)
             return state, (best, mean, jnp.sum(~finite).astype(jnp.int32))
 
         def skip(state):
@@ -148,17 +149,17 @@ def evaluate(objective, theta, devices: Optional[int] = None):
     return _batch_costs(objective, objective.encode(theta), n_devices)
 
 
-def _compiled_chunk(args, length, n_devices):
+def _compiled_chunk(args, length, n_devices, report):
     """The compiled chunk for these argument shapes, and the seconds spent compiling it."""
     dynamic, static = eqx.partition(args, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
                  tuple(jax.tree_util.tree_leaves(static)),
-                 jax.tree_util.tree_structure(static), length, n_devices)
+                 jax.tree_util.tree_structure(static), length, n_devices, report)
     if signature in _COMPILED:
         return _COMPILED[signature], 0.0
     t0 = time.perf_counter()
-    compiled = eqx.filter_jit(_chunk).lower(*args, length, n_devices).compile()
+    compiled = eqx.filter_jit(_chunk).lower(*args, length, n_devices, report).compile()
     _COMPILED[signature] = compiled
     return compiled, time.perf_counter() - t0
 
@@ -208,7 +209,8 @@ def _progress_sink(progress, n_iters, label):
 
 def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         checkpoint: Optional[str] = None, checkpoint_every: Optional[int] = None, resume: bool = False,
-        devices: Optional[int] = None, progress=None) -> TuneResult:
+        devices: Optional[int] = None, progress=None,
+        progress_every: Optional[int] = None) -> TuneResult:
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
     checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
@@ -217,7 +219,11 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         the whole run is one compiled `lax.scan` (unless `checkpoint_every` splits it).
     devices: shard the population over the first `devices` devices (default: all).
     progress: True (a tqdm bar), False, a function (iteration, best_cost), or None (a bar when
-        stderr is a terminal).
+        stderr is a terminal). It is reported from inside the compiled loop by a host
+        callback, unless `progress_every` is given: then the loop runs in chunks of that many
+        iterations and reports between them, with no callback inside, so that the compiled
+        loop can be stored in JAX's persistent compilation cache (executables with host
+        callbacks are not).
     """
     if not isinstance(tuner, AbstractTuner):
         raise ValueError(f"tune.run: parameter 'tuner' must be a jaxctrl tuner, got {type(tuner).__name__}")
@@ -226,8 +232,12 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
                          f"(or be a FunctionObjective), got {type(objective).__name__}")
     if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
         raise ValueError(f"tune.run: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
+    if progress_every is not None and (not isinstance(progress_every, (int, np.integer)) or progress_every < 1):
+        raise ValueError(f"tune.run: parameter 'progress_every' must be an integer >= 1, got {progress_every!r}")
     if checkpoint_every is None:
         checkpoint_every = 10 if checkpoint else n_iters
+    if progress_every is not None:
+        checkpoint_every = min(checkpoint_every, progress_every)
     if not isinstance(checkpoint_every, (int, np.integer)) or checkpoint_every < 1:
         raise ValueError(f"tune.run: parameter 'checkpoint_every' must be an integer >= 1, got {checkpoint_every!r}")
     n_available = len(jax.devices())
@@ -256,16 +266,17 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         compile_s = payload["compile_s"]
 
     args = (tuner, objective, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
-    compiled, spent = _compiled_chunk(args, length, n_devices)
-    compile_s += spent
     sink, bar = _progress_sink(progress, n_iters, tuner.name)
-    _SINK[0] = sink
+    report = sink is not None and progress_every is None
+    compiled, spent = _compiled_chunk(args, length, n_devices, report)
+    compile_s += spent
+    _SINK[0] = sink if report else None
     try:
         while next_iter < n_iters:
             t0 = time.perf_counter()
             state, (best, mean, n_div) = compiled(tuner, objective, box, state, k_run,
                                                   jnp.asarray(next_iter), jnp.asarray(n_iters),
-                                                  length, n_devices)
+                                                  length, n_devices, report)
             jax.block_until_ready(state)
             jax.effects_barrier()
             dt = time.perf_counter() - t0
@@ -277,6 +288,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
             hist["wall_s"][next_iter:stop] = elapsed + dt * np.arange(1, count + 1) / count
             elapsed += dt
             next_iter = stop
+            if sink is not None and not report:
+                sink(next_iter - 1, float(np.min(hist["best"][:next_iter])))
             if checkpoint:
                 _save(checkpoint, dict(
                     format=_FORMAT, signature=signature, next_iter=next_iter, elapsed_s=elapsed,
