@@ -224,3 +224,14 @@ def test_progress_between_chunks_gives_the_same_result(pid_objective):
     assert [i for k, i in seen if k == "in"] == [0, 1, 2, 3]  # from inside the compiled loop
     assert [i for k, i in seen if k == "out"] == [1, 3]  # between chunks
     np.testing.assert_array_equal(inside.history["best"], between.history["best"])
+
+
+def test_resuming_a_finished_checkpoint_returns_its_result(tmp_path):
+    obj = tune.FunctionObjective(lambda x: jnp.sum((x - 0.2) ** 2), [(-1, 1)] * 2)
+    ckpt = str(tmp_path / "pso.ckpt")
+    first = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, checkpoint_every=3)
+    again = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, resume=True)
+    assert again.best_cost == first.best_cost and again.compile_s == first.compile_s
+    np.testing.assert_array_equal(again.history["best"], first.history["best"])
+    with pytest.raises(ValueError, match="different run"):
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(2), 6, checkpoint=ckpt, resume=True)

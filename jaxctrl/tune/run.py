@@ -268,8 +268,9 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     args = (tuner, objective, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
     sink, bar = _progress_sink(progress, n_iters, tuner.name)
     report = sink is not None and progress_every is None
-    compiled, spent = _compiled_chunk(args, length, n_devices, report)
-    compile_s += spent
+    if next_iter < n_iters:  # a finished checkpoint needs no compiled loop
+        compiled, spent = _compiled_chunk(args, length, n_devices, report)
+        compile_s += spent
     _SINK[0] = sink if report else None
     try:
         while next_iter < n_iters:
