@@ -194,11 +194,10 @@ def _cmd_simulate(args):
 def _cmd_compare(args):
     from . import compare, controllers
 
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    unknown = [c for c in names if c not in controllers.names()]
-    if not names or unknown:
-        raise _UsageError(f"--controllers: unknown {unknown or 'empty list'}; valid controllers are "
-                          f"{', '.join(controllers.names())}")
+    from .cli_tune import parse_names
+
+    names = parse_names("--controllers", args.controllers, controllers.names(), "controllers",
+                        _UsageError)
     from tqdm import tqdm
 
     bar = tqdm(total=100 * len(names), desc="compare", unit="%", delay=2.0, leave=False, file=sys.stderr)

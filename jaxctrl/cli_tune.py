@@ -58,6 +58,16 @@ def add_parser(sub, usage_error):
     return p
 
 
+def parse_names(flag, text, valid, noun, usage_error) -> list[str]:
+    """A comma list of names from `valid`, or one usage error naming what is valid."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [t for t in names if t not in valid]
+    if not names or unknown:
+        raise usage_error(f"{flag}: unknown {unknown or 'empty list'}; valid {noun} are "
+                          f"{', '.join(valid)}")
+    return names
+
+
 def _parse_bounds(text, usage_error):
     if not text:
         return None
@@ -131,11 +141,7 @@ def cmd_tune(args, usage_error) -> int:
 
     from . import tune
 
-    names = [t.strip() for t in args.tuner.split(",") if t.strip()]
-    unknown = [t for t in names if t not in tune.TUNERS]
-    if not names or unknown:
-        raise usage_error(f"--tuner: unknown {unknown or 'empty list'}; valid tuners are "
-                          f"{', '.join(tune.TUNERS)}")
+    names = parse_names("--tuner", args.tuner, list(tune.TUNERS), "tuners", usage_error)
     if args.population is not None and args.population < 2:
         raise usage_error(f"--population must be an integer >= 2, got {args.population}")
     if args.checkpoint_every < 1:
@@ -206,11 +212,7 @@ def cmd_study(args, usage_error) -> int:
 
     from .tune import study
 
-    tables = [t.strip() for t in args.tables.split(",") if t.strip()]
-    unknown = [t for t in tables if t not in study.TABLES]
-    if not tables or unknown:
-        raise usage_error(f"--tables: unknown {unknown or 'empty list'}; valid tables are "
-                          f"{', '.join(study.TABLES)}")
+    tables = parse_names("--tables", args.tables, list(study.TABLES), "tables", usage_error)
     if args.budget < 15:
         raise usage_error(f"--budget must be >= 15 (one population), got {args.budget}")
 

@@ -73,7 +73,8 @@ def _report(i, best):
         sink(int(i), float(best))
 
 
-def _evaluate(tuner, objective, z, n_devices):
+def _evaluate(objective, z, n_devices, grad_mode=None):
+    """Costs (and, with grad_mode "forward"/"reverse", gradients) of the rows of z."""
     population = z.shape[0]
     pad = (-population) % n_devices
     if pad:
@@ -82,12 +83,9 @@ def _evaluate(tuner, objective, z, n_devices):
         mesh = Mesh(np.array(jax.devices()[:n_devices]), ("population",))
         z = lax.with_sharding_constraint(z, NamedSharding(mesh, PartitionSpec("population")))
     f = objective.search_cost
-    if not tuner.needs_grad:
+    if grad_mode is None:
         return jax.vmap(f)(z)[:population], None
-    mode = getattr(tuner, "mode", "reverse")
-    if mode == "auto":
-        mode = "forward" if z.shape[1] <= 5 else "reverse"
-    if mode == "forward":
+    if grad_mode == "forward":
         if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
             f = dataclasses.replace(objective, autodiff="forward").search_cost
 
@@ -108,7 +106,7 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
         def step(state):
             k_ask, k_tell = jax.random.split(jax.random.fold_in(key, i))
             z, state = tuner.ask(k_ask, state, box)
-            costs, grads = _evaluate(tuner, objective, z, n_devices)
+            costs, grads = _evaluate(objective, z, n_devices, _grad_mode(tuner, z.shape[1]))
             state = tuner.tell(k_tell, state, box, z, costs, grads)
             best = tuner.best(state)[1]
             finite = jnp.isfinite(costs)
@@ -130,12 +128,18 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
 _COMPILED: dict = {}
 
 
+def _grad_mode(tuner, dim):
+    if not tuner.needs_grad:
+        return None
+    mode = getattr(tuner, "mode", "reverse")
+    if mode == "auto":
+        return "forward" if dim <= 5 else "reverse"
+    return mode
+
+
 @eqx.filter_jit
 def _batch_costs(objective, z, n_devices):
-    class _NoGrad:
-        needs_grad = False
-
-    return _evaluate(_NoGrad, objective, z, n_devices)[0]
+    return _evaluate(objective, z, n_devices)[0]
 
 
 def evaluate(objective, theta, devices: Optional[int] = None):
