@@ -202,11 +202,9 @@ def throughput(args, save_every, plan):
                 z = rng.uniform(np.asarray(obj.search_lo), np.asarray(obj.search_hi), (n, obj.dim))
                 theta = jnp.asarray(np.exp(z))
                 n_dev = len(jax.devices()) if n >= len(jax.devices()) else 1
-                lowered = run_module._batch_costs.lower(obj, obj.encode(theta), n_dev)
-                t0 = time.perf_counter()
-                compiled = lowered.compile()
-                compile_s = time.perf_counter() - t0
-                call = lambda: compiled(obj, obj.encode(theta), n_dev)  # noqa: E731
+                z_batch = obj.encode(theta)
+                compiled, compile_s = run_module.compiled_batch_costs(obj, z_batch, n_dev)
+                call = lambda: compiled(z_batch)  # noqa: E731
                 call()
                 run_s = min(timed(call)[0] for _ in range(2 if n >= 4096 else 3))
                 steps = n * scn.n_steps
@@ -224,27 +222,31 @@ def throughput(args, save_every, plan):
     return rows, peaks
 
 
-def gradient_cost(args, save_every):
+def gradient_cost(args, save_every, batches=(1, 64)):
+    """Seconds per value-and-gradient over seconds per rollout, for one start and for a
+    vmapped batch of starts (the Gradient tuner's multi-start), reverse and forward mode."""
     scn = jaxctrl.scenarios.make("two_link_ch3", t1=args.t1, dt=args.dt)
     out = {}
     for law in ("pidsmcb",):
         for params in (PARAMS[law], [f"{g}[{j}]" for g in PARAMS[law] for j in (0, 1)]):
             obj = tune.objective(scn, law, params, save_every=save_every)
-            fwd = tune.objective(scn, law, params, save_every=save_every, autodiff="forward")
-            z = obj.z0
-            f = jax.jit(lambda z: obj.search_cost(z))
-            g_rev = jax.jit(jax.value_and_grad(lambda z: obj.search_cost(z)))
-            g_fwd = jax.jit(jax.jacfwd(lambda z: fwd.search_cost(z)))
-            for fn in (f, g_rev, g_fwd):
-                jax.block_until_ready(fn(z))
-            t_f = min(timed(lambda: f(z))[0] for _ in range(3))
-            t_r = min(timed(lambda: g_rev(z))[0] for _ in range(3))
-            t_w = min(timed(lambda: g_fwd(z))[0] for _ in range(3))
-            out[f"{law}_{len(params)}_gains"] = dict(
-                rollout_s=t_f, reverse_grad_s=t_r, forward_grad_s=t_w,
-                reverse_over_rollout=t_r / t_f, forward_over_rollout=t_w / t_f)
-            print(f"gradient {law} {len(params)} gains: rollout {t_f * 1e3:.1f} ms, reverse "
-                  f"x{t_r / t_f:.1f}, forward x{t_w / t_f:.1f}")
+            for batch in batches:
+                rng = np.random.default_rng(1)
+                z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
+                f = jax.jit(jax.vmap(obj.search_cost))
+                g_rev = jax.jit(jax.vmap(jax.value_and_grad(obj.search_cost)))
+                g_fwd = jax.jit(jax.vmap(jax.jacfwd(obj.search_cost)))
+                for fn in (f, g_rev, g_fwd):
+                    jax.block_until_ready(fn(z))
+                t_f = min(timed(lambda: f(z))[0] for _ in range(3))
+                t_r = min(timed(lambda: g_rev(z))[0] for _ in range(3))
+                t_w = min(timed(lambda: g_fwd(z))[0] for _ in range(3))
+                key = f"{law}_{len(params)}_gains" + ("" if batch == 1 else f"_batch{batch}")
+                out[key] = dict(batch=batch, rollout_s=t_f, reverse_grad_s=t_r,
+                                forward_grad_s=t_w, reverse_over_rollout=t_r / t_f,
+                                forward_over_rollout=t_w / t_f)
+                print(f"gradient {law} {len(params)} gains, batch {batch}: rollout "
+                      f"{t_f * 1e3:.1f} ms, reverse x{t_r / t_f:.1f}, forward x{t_w / t_f:.1f}")
     obj = tune.objective(scn, "pidsmcb", PARAMS["pidsmcb"], save_every=save_every)
     curves = {}
     for name, tuner, iters in (("pso", tune.PSO(n_particles=30), 10),

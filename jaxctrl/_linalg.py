@@ -4,6 +4,9 @@ Manipulator dynamics solve D(q) qdd = rhs with n <= 3 at every stage of every st
 particle. LAPACK calls through `jnp.linalg.solve` cost far more than the arithmetic for such
 tiny systems under `vmap` on a CPU, so n = 1, 2, 3 use the closed-form adjugate (Cramer's rule),
 which XLA fuses into the rest of the step; larger n falls back to `jnp.linalg.solve`.
+Matrix-vector products are written out for the same reason: under `vmap` a batched `a @ x`
+becomes a `dot` that XLA's CPU backend runs as a separate small-matrix kernel per call, outside
+the step's fused arithmetic.
 """
 
 import jax.numpy as jnp
@@ -36,3 +39,18 @@ def solve_small(a, b):
         x2 = c02 * b[0] + c12 * b[1] + c22 * b[2]
         return jnp.stack([x0, x1, x2]) / det
     return jnp.linalg.solve(a, b)
+
+
+def matvec(a, x):
+    """a @ x for a of shape (m, n), x of shape (n,), as elementwise multiply-adds.
+
+    Columns are summed explicitly for n <= 4 (pure elementwise code) and by a reduction over
+    the last axis otherwise; both fuse with the surrounding arithmetic where a `dot` would not.
+    """
+    n = a.shape[-1]
+    if n <= 4:
+        out = a[..., 0] * x[0]
+        for j in range(1, n):
+            out = out + a[..., j] * x[j]
+        return out
+    return jnp.sum(a * jnp.expand_dims(x, -2), axis=-1)

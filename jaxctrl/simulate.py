@@ -3,8 +3,8 @@
     d/dt (x, c) = ( f_plant(t, x, tau + tau_d(t)),  g_controller(t, y(x), r(t), c) )
     tau = controller(t, y(x), r(t), c),   y(x) = (q, qd) measured,  r(t) = (q_d, qd_d, qdd_d)
 
-Fixed-step solvers (RK4 by default; Euler, Heun, Midpoint, Ralston) take steps of exactly
-`scenario.dt` with diffrax's solver step inside a `lax.scan` (engine "scan"): no while-loop or
+Fixed-step solvers (RK4 by default; Euler, Heun, Midpoint, Ralston; "rk4_erk" is RK4 on
+diffrax's stage loop) take steps of exactly `scenario.dt` with diffrax's solver step inside a `lax.scan` (engine "scan"): no while-loop or
 step-size bookkeeping per step, a static trip count, and reverse-mode gradients checkpointed at
 every saved sample (`jax.checkpoint` over each block of `save_every` steps). Engine
 "diffeqsolve" runs the same solver through `diffrax.diffeqsolve` with `ConstantStepSize` (the
@@ -185,7 +185,9 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
     term = diffrax.ODETerm(_closed_loop)
     args = (scenario, controller)
-    solver = make_solver(options.solver, options.autodiff)
+    # the vector field's size (equations traced, nothing compiled) picks the stage layout
+    vf_size = len(jax.make_jaxpr(lambda t, y: _closed_loop(t, y, args))(t0, y0).jaxpr.eqns)
+    solver = make_solver(options.solver, options.autodiff, vf_size)
     failed = jnp.array(False)
     if options.solver in FIXED_STEP and options.engine == "scan":
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
@@ -232,8 +234,10 @@ def simulate(
     """Simulate `controller` on `scenario` over [t0, t1]; returns a `Trajectory`.
 
     solver: fixed step "rk4" (default), "euler", "heun", "midpoint", "ralston" at
-        `scenario.dt`; adaptive "tsit5", "dopri5", "dopri8", "bosh3" (PID step-size controller,
-        `rtol`, `atol`, initial step `scenario.dt`, at most `max_steps` steps).
+        `scenario.dt` (stages unrolled for small vector fields, see `_solvers.make_solver`),
+        "rk4_unrolled", "rk4_erk" (RK4 on diffrax's stage loop); adaptive
+        "tsit5", "dopri5", "dopri8", "bosh3" (PID step-size controller, `rtol`, `atol`,
+        initial step `scenario.dt`, at most `max_steps` steps).
     engine: "scan" (fixed-step solvers stepped in `lax.scan`) or "diffeqsolve".
     save_every: record every k-th step (the number of steps must be a multiple of k).
     divergence_bound: a rollout whose |q| or |qd| exceeds it is reported diverged (status 1).

@@ -17,7 +17,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._custom_types import Matrix, Vector
-from .._linalg import solve_small
+from .._linalg import matvec, solve_small
 from ..friction import Friction
 
 
@@ -68,7 +68,7 @@ class AbstractManipulator(AbstractPlant):
 
     def coriolis_torque(self, q: Vector, qd: Vector) -> Vector:
         """The Coriolis/centrifugal torque C(q, qd) qd."""
-        return self.coriolis(q, qd) @ qd
+        return matvec(self.coriolis(q, qd), qd)
 
     def potential_energy(self, q: Vector):
         """Potential energy V(q) with G = dV/dq; not every printed model has one."""
@@ -80,7 +80,7 @@ class AbstractManipulator(AbstractPlant):
 
     def kinetic_energy(self, q: Vector, qd: Vector):
         """T = qd^T D(q) qd / 2."""
-        return 0.5 * qd @ (self.mass_matrix(q) @ qd)
+        return 0.5 * jnp.sum(qd * matvec(self.mass_matrix(q), qd))
 
     def energy(self, q: Vector, qd: Vector):
         """Total mechanical energy T + V."""

@@ -19,6 +19,7 @@ import abc
 import jax
 import jax.numpy as jnp
 
+from .._linalg import matvec
 from .._custom_types import Matrix, Vector
 from ._base import AbstractManipulator
 
@@ -53,7 +54,7 @@ class AbstractLagrangianManipulator(AbstractManipulator):
         D_dot qd is one forward-mode derivative, dT/dq one gradient: about a third of the
         flops of `coriolis(q, qd) @ qd` for the 3-DOF arms (XLA cost analysis).
         """
-        _, d_dot_qd = jax.jvp(lambda qq: self.mass_matrix(qq) @ qd, (q,), (qd,))
+        _, d_dot_qd = jax.jvp(lambda qq: matvec(self.mass_matrix(qq), qd), (q,), (qd,))
         dT_dq = jax.grad(lambda qq: self.lagrangian_kinetic_energy(qq, qd))(q)
         return d_dot_qd - dT_dq
 

@@ -14,6 +14,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax.numpy as jnp
 
+from .._linalg import matvec
 from .._custom_types import Array
 from .._validation import check_nonnegative, check_positive
 from ..friction import Friction
@@ -119,7 +120,7 @@ class SingleLinkFlexible(AbstractPlant):
     def dynamics(self, t, state, tau):
         A, B, _ = self.state_space()
         x = state[1:]
-        return jnp.concatenate([state[2:3], A @ x + B * tau[0]])
+        return jnp.concatenate([state[2:3], matvec(A, x) + B * tau[0]])
 
     def measure(self, state):
         return state[0:1], state[2:3]

@@ -137,9 +137,24 @@ def _grad_mode(tuner, dim):
     return mode
 
 
-@eqx.filter_jit
+_BATCH_COSTS: dict = {}
+
+
+def compiled_batch_costs(objective, z, n_devices):
+    """The compiled batch evaluation z (N, d) -> costs (N,) and the seconds spent compiling it
+    (0 when cached), with the objective's arrays as constants as in the tuning loop; one per
+    objective, batch shape and device count."""
+    signature = (_value_key(objective), z.shape, str(z.dtype), n_devices)
+    if signature in _BATCH_COSTS:
+        return _BATCH_COSTS[signature], 0.0
+    t0 = time.perf_counter()
+    compiled = jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z).compile()
+    _BATCH_COSTS[signature] = compiled
+    return compiled, time.perf_counter() - t0
+
+
 def _batch_costs(objective, z, n_devices):
-    return _evaluate(objective, z, n_devices)[0]
+    return compiled_batch_costs(objective, z, n_devices)[0](z)
 
 
 def evaluate(objective, theta, devices: Optional[int] = None):
@@ -153,17 +168,38 @@ def evaluate(objective, theta, devices: Optional[int] = None):
     return _batch_costs(objective, objective.encode(theta), n_devices)
 
 
-def _compiled_chunk(args, length, n_devices, report):
-    """The compiled chunk for these argument shapes, and the seconds spent compiling it."""
+def _value_key(tree):
+    """A hashable key of a pytree's structure, static parts and array values."""
+    dynamic, static = eqx.partition(tree, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    return (treedef, tuple((x.shape, str(x.dtype), np.asarray(x).tobytes()) for x in leaves),
+            tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))
+
+
+def _compiled_chunk(objective, args, length, n_devices, report):
+    """The compiled chunk for this objective and these argument shapes, and the seconds spent
+    compiling it.
+
+    The objective is closed over, so its arrays (plant parameters, reference, untuned gains)
+    are compile-time constants that XLA folds into the step: measured 1.5x faster per
+    particle-step than passing them as arguments (2-DOF arm, PIDSMCB). A compiled loop is
+    therefore specific to one objective's values; the persistent compilation cache still
+    serves a repeated command, whose values are the same.
+    """
     dynamic, static = eqx.partition(args, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
                  tuple(jax.tree_util.tree_leaves(static)),
-                 jax.tree_util.tree_structure(static), length, n_devices, report)
+                 jax.tree_util.tree_structure(static), _value_key(objective), length,
+                 n_devices, report)
     if signature in _COMPILED:
         return _COMPILED[signature], 0.0
+
+    def chunk(tuner, box, state, key, start, n_iters):
+        return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, report)
+
     t0 = time.perf_counter()
-    compiled = eqx.filter_jit(_chunk).lower(*args, length, n_devices, report).compile()
+    compiled = eqx.filter_jit(chunk).lower(*args).compile()
     _COMPILED[signature] = compiled
     return compiled, time.perf_counter() - t0
 
@@ -269,19 +305,18 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         next_iter, elapsed = payload["next_iter"], payload["elapsed_s"]
         compile_s = payload["compile_s"]
 
-    args = (tuner, objective, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
+    args = (tuner, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
     sink, bar = _progress_sink(progress, n_iters, tuner.name)
     report = sink is not None and progress_every is None
     if next_iter < n_iters:  # a finished checkpoint needs no compiled loop
-        compiled, spent = _compiled_chunk(args, length, n_devices, report)
+        compiled, spent = _compiled_chunk(objective, args, length, n_devices, report)
         compile_s += spent
     _SINK[0] = sink if report else None
     try:
         while next_iter < n_iters:
             t0 = time.perf_counter()
-            state, (best, mean, n_div) = compiled(tuner, objective, box, state, k_run,
-                                                  jnp.asarray(next_iter), jnp.asarray(n_iters),
-                                                  length, n_devices, report)
+            state, (best, mean, n_div) = compiled(tuner, box, state, k_run,
+                                                  jnp.asarray(next_iter), jnp.asarray(n_iters))
             jax.block_until_ready(state)
             jax.effects_barrier()
             dt = time.perf_counter() - t0

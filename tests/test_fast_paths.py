@@ -1,0 +1,149 @@
+"""The fast paths of the rollout: vectorisable trig, written-out products, unrolled RK stages,
+the unbatched single-scenario objective. Each must give the numbers of the plain version."""
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl import _trig, tune
+from jaxctrl._linalg import matvec
+from jaxctrl._solvers import UnrolledERK, make_solver
+
+
+def _ulps(got, ref, dtype):
+    ulp = np.spacing(np.abs(ref).astype(dtype)).astype(np.float64)
+    return np.abs(got.astype(np.float64) - ref) / ulp
+
+
+@pytest.mark.parametrize("dtype,limit,max_ulp", [(np.float64, 1e5, 2.0), (np.float32, 1e3, 2.0)])
+def test_trig_matches_numpy(dtype, limit, max_ulp):
+    rng = np.random.default_rng(0)
+    x = np.concatenate([np.linspace(-10, 10, 200_001), rng.uniform(-limit, limit, 200_000),
+                        np.pi / 4 * np.arange(-40, 41)]).astype(dtype)
+    s, c = (np.asarray(v) for v in jax.jit(_trig.sincos)(jnp.asarray(x)))
+    assert s.dtype == dtype and c.dtype == dtype
+    exact = x.astype(np.float64)
+    for got, ref in ((s, np.sin(exact)), (c, np.cos(exact))):
+        away_from_zero = np.abs(ref) > 1e-3
+        assert _ulps(got, ref, dtype)[away_from_zero].max() <= max_ulp
+        # near the zeros the absolute error is what the argument's own rounding allows
+        assert np.abs(got.astype(np.float64) - ref).max() <= 4 * np.finfo(dtype).eps
+    # sin, cos alone fuse differently (contracted multiply-adds): equal to within an ulp
+    eps = np.finfo(dtype).eps
+    np.testing.assert_allclose(np.asarray(_trig.sin(jnp.asarray(x))), s, rtol=eps, atol=eps / 2)
+    np.testing.assert_allclose(np.asarray(_trig.cos(jnp.asarray(x))), c, rtol=eps, atol=eps / 2)
+
+
+def test_trig_derivatives_are_exact_to_any_order():
+    x = jnp.linspace(-7.0, 7.0, 101)
+    d_sin = jax.vmap(jax.grad(_trig.sin))(x)
+    d_cos = jax.vmap(jax.grad(_trig.cos))(x)
+    dd_sin = jax.vmap(jax.grad(jax.grad(_trig.sin)))(x)
+    np.testing.assert_allclose(d_sin, np.cos(x), rtol=0, atol=3e-16)
+    np.testing.assert_allclose(d_cos, -np.sin(x), rtol=0, atol=3e-16)
+    np.testing.assert_allclose(dd_sin, -np.sin(x), rtol=0, atol=3e-16)
+    _, tangent = jax.jvp(_trig.sincos, (x,), (jnp.ones_like(x),))
+    np.testing.assert_allclose(tangent[0], np.cos(x), atol=3e-16)
+    np.testing.assert_allclose(tangent[1], -np.sin(x), atol=3e-16)
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (3, 3), (2, 4), (7, 5)])
+def test_matvec_equals_matmul(shape):
+    rng = np.random.default_rng(1)
+    a, x = rng.normal(size=shape), rng.normal(size=shape[1])
+    np.testing.assert_allclose(matvec(jnp.asarray(a), jnp.asarray(x)), a @ x, rtol=1e-14)
+    batched = jax.vmap(matvec)(jnp.asarray(np.stack([a, 2 * a])), jnp.asarray(np.stack([x, x])))
+    np.testing.assert_allclose(batched, np.stack([a @ x, 2 * a @ x]), rtol=1e-14)
+
+
+@pytest.fixture(scope="module")
+def pidsmcb_case():
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.5)
+    return scn, jaxctrl.controllers.make("pidsmcb", scn.plant)
+
+
+@pytest.mark.parametrize("engine", ["scan", "diffeqsolve"])
+def test_unrolled_rk4_equals_diffrax_erk(pidsmcb_case, engine):
+    # PID: a smooth closed loop, where rounding differences do not grow (the sliding-mode
+    # laws' boundary layers amplify them, so two correct RK4s part at ~1e-6 there)
+    scn, _ = pidsmcb_case
+    ctrl = jaxctrl.controllers.make("pid", scn.plant)
+    fast = jaxctrl.simulate(scn, ctrl, solver="rk4", engine=engine, save_every=10)
+    loop = jaxctrl.simulate(scn, ctrl, solver="rk4_erk", engine=engine, save_every=10)
+    assert int(fast.status) == 0 and int(loop.status) == 0
+    np.testing.assert_allclose(fast.q, loop.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.tau, loop.tau, rtol=1e-10, atol=1e-8)
+
+
+def test_unrolled_heun_equals_diffrax_heun():
+    # a linear ODE: any difference is the stage arithmetic, not the dynamics
+    term = diffrax.ODETerm(lambda t, y, args: jnp.array([[0.0, 1.0], [-4.0, -0.3]]) @ y + jnp.sin(t))
+    y0 = jnp.array([1.0, 0.0])
+    ours, theirs = make_solver("heun"), diffrax.Heun()
+    assert isinstance(ours, UnrolledERK)
+    outs = [diffrax.diffeqsolve(term, s, 0.0, 2.0, 0.01, y0, saveat=diffrax.SaveAt(t1=True)).ys
+            for s in (ours, theirs)]
+    np.testing.assert_allclose(outs[0], outs[1], rtol=1e-14, atol=1e-15)
+
+
+def test_unrolled_rk4_is_fourth_order():
+    term = diffrax.ODETerm(lambda t, y, args: -y)
+    errors = []
+    for h in (0.1, 0.05):
+        y1 = diffrax.diffeqsolve(term, make_solver("rk4"), 0.0, 1.0, h, jnp.array(1.0),
+                                 saveat=diffrax.SaveAt(t1=True)).ys[0]
+        errors.append(abs(float(y1) - np.exp(-1.0)))
+    assert 14.0 < errors[0] / errors[1] < 18.0  # 2^4 = 16
+
+
+def test_unrolled_rk4_forward_and_reverse_mode_agree(pidsmcb_case):
+    scn, _ = pidsmcb_case
+    obj = tune.objective(scn, "pid", ["Kp", "Kd"], save_every=10)  # smooth: see above
+    z = obj.z0 + 0.05
+    reverse = jax.grad(obj.search_cost)(z)
+    forward = jax.jacfwd(obj.search_cost)(z)  # no autodiff="forward" needed: no stage loop
+    np.testing.assert_allclose(forward, reverse, rtol=1e-8)
+
+
+def test_single_scenario_objective_equals_the_batched_path(pidsmcb_case):
+    scn, _ = pidsmcb_case
+    one = tune.objective(scn, "pidsmcb", ["Kp", "K_w"], disturbance_levels=[10.0])
+    two = tune.objective(scn, "pidsmcb", ["Kp", "K_w"], disturbance_levels=[10.0, 10.0])
+    assert one.n_scenarios == 1 and two.n_scenarios == 2
+    theta = np.asarray(one.decode(one.z0)) * np.array([1.3, 0.7])
+    np.testing.assert_allclose(float(one(theta)), float(two(theta)), rtol=1e-13)
+
+
+def test_batch_evaluation_with_constant_objective_equals_single_calls(pidsmcb_case):
+    scn, _ = pidsmcb_case
+    obj = tune.objective(scn, "pid", ["Kp", "Kd"])  # smooth: rounding does not grow
+    theta = np.asarray(obj.decode(obj.z0))[None] * np.array([[1.0, 1.0], [1.5, 0.5], [0.5, 2.0]])
+    batch = np.asarray(tune.evaluate(obj, theta))
+    single = np.array([float(obj(t)) for t in theta])
+    np.testing.assert_allclose(batch, single, rtol=1e-12)
+    # another objective with the same shapes but other values gets its own compiled loop
+    moved = jaxctrl.scenarios.make("two_link_ch3", t1=0.5, q0=[0.2, 1.0])
+    other = tune.objective(moved, "pid", ["Kp", "Kd"])
+    assert not np.allclose(np.asarray(tune.evaluate(other, theta)), batch)
+
+
+def test_unrolling_is_chosen_for_small_vector_fields_only():
+    from jaxctrl._solvers import RK4, UNROLL_MAX_EQNS
+
+    assert isinstance(make_solver("rk4", vector_field_eqns=300), UnrolledERK)
+    assert isinstance(make_solver("rk4", vector_field_eqns=UNROLL_MAX_EQNS + 1), RK4)
+    assert isinstance(make_solver("rk4_unrolled", vector_field_eqns=10**6), UnrolledERK)
+    assert isinstance(make_solver("rk4_erk", vector_field_eqns=1), RK4)
+    assert isinstance(make_solver("heun", vector_field_eqns=10**6), diffrax.Heun)
+    # the 2-DOF arm's closed loop is small, the autodiff-Lagrangian OTDIRM's is not
+    from jaxctrl.simulate import _closed_loop
+
+    for name, ctrl, small in (("two_link_ch3", "pidsmcb", True), ("otdirm_ch4", "bsmc", False)):
+        scn = jaxctrl.scenarios.make(name, t1=0.01)
+        c = jaxctrl.controllers.make(ctrl, scn.plant)
+        y0 = (scn.plant.initial_state(scn.q0, scn.qd0), c.init(scn))
+        eqns = len(jax.make_jaxpr(lambda t, y: _closed_loop(t, y, (scn, c)))(0.0, y0).jaxpr.eqns)
+        assert (eqns <= UNROLL_MAX_EQNS) == small
