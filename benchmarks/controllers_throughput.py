@@ -11,17 +11,15 @@ time reported apart from run time (best of `--repeats`). Writes JSON.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import jaxctrl
+
+from _common import machine, write_results  # benchmarks/ is the script's folder
 
 scenario_of = jaxctrl.controllers.thesis_scenario
 
@@ -37,8 +35,7 @@ def main():
     names = [n for n in (args.only.split(",") if args.only else jaxctrl.controllers.names()) if n != "zero"]
     rng = np.random.default_rng(0)
     results = dict(benchmark="controllers_throughput", batch=args.batch, t1=args.t1,
-                   machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
-                                jax=jax.__version__, devices=[str(d) for d in jax.devices()]),
+                   machine=machine(),
                    controllers={})
     for name in names:
         scn = jaxctrl.scenarios.make(scenario_of(name), t1=args.t1)
@@ -75,9 +72,7 @@ def main():
         print(f"{name:11s} {scn.name:15s} compile {compile_s:6.2f} s  run {run_s:7.3f} s  "
               f"{row['rollouts_per_s']:8.1f} rollouts/s  {row['particle_steps_per_s'] / 1e6:6.2f} M p-s/s  "
               f"diverged {row['n_diverged']}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2))
+    out = write_results(results, args.out)
     print(f"wrote {out}")
 
 

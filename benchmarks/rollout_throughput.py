@@ -14,11 +14,7 @@ Compile time is reported apart from run time (best of `--repeats`); ratios are t
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -28,8 +24,10 @@ import jaxctrl
 
 try:
     from benchmarks import _two_link_numpy as ref
+    from benchmarks._common import machine, write_results
 except ImportError:  # run as a script from benchmarks/
     import _two_link_numpy as ref
+    from _common import machine, write_results
 
 # 10 % of 8000 N m from t_step; off the time grid so that both integrators see the same stages
 STEP, T_STEP = 800.0, 1.0 + 1e-7
@@ -86,8 +84,7 @@ def main():
     rng = np.random.default_rng(0)
     results = dict(benchmark="rollout_throughput", scenario="two_link_ch3", controller="pid",
                    solver="rk4", t1=args.t1, dt=args.dt, n_steps=n_steps, save_every=args.save_every,
-                   machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
-                                jax=jax.__version__, devices=[str(d) for d in jax.devices()]),
+                   machine=machine(),
                    sizes={})
 
     # SciPy solve_ivp, one rollout at a time
@@ -123,9 +120,7 @@ def main():
               f"{row['jaxctrl_particle_steps_per_s'] / 1e6:7.2f} M particle-steps/s  "
               f"(NumPy RK4 {row['numpy_rk4_particle_steps_per_s'] / 1e6:6.2f} M, x{row['ratio_vs_numpy_rk4']:.2f}; "
               f"SciPy x{row['ratio_vs_scipy']:.0f})  cost agreement {agree:.1e}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2))
+    out = write_results(results, args.out)
     print(f"SciPy solve_ivp: {1 / scipy_per_rollout:.2f} rollouts/s; wrote {out}")
 
 

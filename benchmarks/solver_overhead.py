@@ -17,10 +17,7 @@ each figure the best of 3 runs of 1000 steps, compile time excluded, measured in
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
-from pathlib import Path
 
 import diffrax
 import equinox as eqx
@@ -33,6 +30,8 @@ import jaxctrl
 from jaxctrl import _trig, tune
 from jaxctrl._solvers import RK4, make_solver
 from jaxctrl.simulate import _closed_loop
+
+from _common import machine, write_results  # benchmarks/ is the script's folder
 
 M = 1000
 PARAMS = ["Kp", "Ki", "Kd", "K_w", "phi"]
@@ -111,8 +110,7 @@ def main():
     p.add_argument("--sizes", default="30,4096")
     p.add_argument("--out", default="benchmarks/results/solver_overhead.json")
     args = p.parse_args()
-    results = dict(benchmark="solver_overhead", machine=dict(
-        platform=platform.platform(), jax=jax.__version__, devices=[str(d) for d in jax.devices()]))
+    results = dict(benchmark="solver_overhead", machine=machine())
     results["elementwise"] = elementwise()
     for k, v in results["elementwise"].items():
         print(f"{k:28s} {v:7.2f} ns per element")
@@ -122,9 +120,7 @@ def main():
         results["rollout"][str(n)] = rows
         for k, v in rows.items():
             print(f"N={n:5d} {k:45s} {v:10.2f}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1))
+    out = write_results(results, args.out)
     print(f"wrote {out}")
 
 

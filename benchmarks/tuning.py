@@ -29,9 +29,7 @@ so that the sharded swarm runs on K cores.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -70,6 +68,7 @@ run_module = importlib.import_module("jaxctrl.tune.run")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _two_link_numpy as ref  # noqa: E402
+from _common import machine, write_results  # noqa: E402
 
 PARAMS = {"smcb": ["lam", "K_w", "phi"], "pidsmcb": ["Kp", "Ki", "Kd", "K_w", "phi"]}
 STEP, T_STEP = 800.0, 1.0
@@ -264,8 +263,7 @@ def main():
     args = ARGS
     save_every = 10
     results = dict(benchmark="tuning", scenario="two_link_ch3", cost="iste", t1=args.t1, dt=args.dt,
-                   machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
-                                jax=jax.__version__, devices=[str(d) for d in jax.devices()]))
+                   machine=machine())
     results["pso"] = {}
     for law in args.laws.split(","):
         results["pso"][law], _ = pso_comparison(law, args, save_every)
@@ -275,9 +273,7 @@ def main():
     results["throughput"] = rows
     results["peak_flops_per_s"] = peaks
     results["gradient"] = gradient_cost(args, save_every)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=1))
+    out = write_results(results, args.out)
     print(f"wrote {out}")
 
 

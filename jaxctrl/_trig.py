@@ -85,27 +85,11 @@ def _sincos_jvp(primals, tangents):
     return (s, c), (c * dx, -s * dx)
 
 
-@jax.custom_jvp
 def sin(x):
-    """sin x, vectorisable (see the module docstring)."""
-    return _sincos(x)[0]
+    """sin x, vectorisable (see the module docstring); derivatives through `sincos`'s JVP."""
+    return sincos(x)[0]
 
 
-@sin.defjvp
-def _sin_jvp(primals, tangents):
-    (x,), (dx,) = primals, tangents
-    s, c = sincos(x)
-    return s, c * dx
-
-
-@jax.custom_jvp
 def cos(x):
-    """cos x, vectorisable (see the module docstring)."""
-    return _sincos(x)[1]
-
-
-@cos.defjvp
-def _cos_jvp(primals, tangents):
-    (x,), (dx,) = primals, tangents
-    s, c = sincos(x)
-    return c, -s * dx
+    """cos x, vectorisable (see the module docstring); derivatives through `sincos`'s JVP."""
+    return sincos(x)[1]
