@@ -53,7 +53,7 @@ def main():
             # keep 1 < omega1 / omega2 < 2: do not perturb the exponents
             values = [jnp.full((args.batch, scn.n_dof), float(np.mean(defaults[g])))
                       if g.startswith("omega") else v for g, v in zip(gain_names, values)]
-        batched = jax.jit(jax.vmap(cost))
+        batched = jax.jit(jax.vmap(cost), compiler_options=jaxctrl.compiler_options())
         start = time.perf_counter()
         compiled = batched.lower(values).compile()
         compile_s = time.perf_counter() - start

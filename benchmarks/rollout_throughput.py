@@ -98,7 +98,7 @@ def main():
     for n in sizes:
         kp = rng.uniform(300, 900, (n, 2)); ki = rng.uniform(100, 700, (n, 2)); kd = rng.uniform(50, 700, (n, 2))
         jkp, jki, jkd = (jnp.asarray(x) for x in (kp, ki, kd))
-        batched = jax.jit(jax.vmap(cost))
+        batched = jax.jit(jax.vmap(cost), compiler_options=jaxctrl.compiler_options())
         start = time.perf_counter()
         compiled = batched.lower(jkp, jki, jkd).compile()
         compile_s = time.perf_counter() - start

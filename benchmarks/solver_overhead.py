@@ -9,7 +9,9 @@ each figure the best of 3 runs of 1000 steps, compile time excluded, measured in
    tableau, stages unrolled), on a trivial vector field (pure solver overhead) and on the
    closed loop, at 30 and 4096 particles;
 4. the batched objective with its arrays as compile-time constants against the same objective
-   passed as an argument.
+   passed as an argument;
+5. the batched objective compiled with XLA's default options against `jaxctrl.compiler_options`
+   (the classic loop emitter in float64, 512-bit vectors), float64 and float32, timed in turns.
 
     python benchmarks/solver_overhead.py [--out benchmarks/results/solver_overhead.json]
 """
@@ -105,6 +107,33 @@ def solver_rows(n):
     return out
 
 
+def xla_option_rows(n, repeats=5):
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.0)
+    out = {}
+    for dtype in (jnp.float64, jnp.float32):
+        name = jnp.dtype(dtype).name
+        obj = tune.objective(scn, "pidsmcb", PARAMS, dtype=dtype)
+        rng = np.random.default_rng(0)
+        z = jnp.asarray(rng.uniform(np.asarray(obj.search_lo), np.asarray(obj.search_hi),
+                                    (n, obj.dim)), dtype)
+        f = jax.jit(lambda zz: jax.vmap(obj.search_cost)(zz))
+        variants = {"default": None, "jaxctrl": jaxctrl.compiler_options(dtype)}
+        compiled = {k: f.lower(z).compile(o) for k, o in variants.items()}
+        best = dict.fromkeys(variants, np.inf)
+        for c in compiled.values():
+            jax.block_until_ready(c(z))
+        for _ in range(repeats):  # in turns, so that drifts of the machine hit both alike
+            for k, c in compiled.items():
+                t0 = time.perf_counter()
+                jax.block_until_ready(c(z))
+                best[k] = min(best[k], time.perf_counter() - t0)
+        for k in variants:
+            out[f"{name}_{k}_options_ns_per_particle_step"] = best[k] / (n * scn.n_steps) * 1e9
+        out[f"{name}_default_over_jaxctrl_options"] = best["default"] / best["jaxctrl"]
+        out[f"{name}_jaxctrl_options"] = {k: str(v) for k, v in (variants["jaxctrl"] or {}).items()}
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="30,4096")
@@ -117,9 +146,11 @@ def main():
     results["rollout"] = {}
     for n in (int(s) for s in args.sizes.split(",")):
         rows = solver_rows(n)
+        rows.update(xla_option_rows(n))
         results["rollout"][str(n)] = rows
         for k, v in rows.items():
-            print(f"N={n:5d} {k:45s} {v:10.2f}")
+            if isinstance(v, float):
+                print(f"N={n:5d} {k:45s} {v:10.2f}")
     out = write_results(results, args.out)
     print(f"wrote {out}")
 

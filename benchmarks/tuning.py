@@ -29,6 +29,7 @@ so that the sharded swarm runs on K cores.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -232,9 +233,10 @@ def gradient_cost(args, save_every, batches=(1, 64)):
             for batch in batches:
                 rng = np.random.default_rng(1)
                 z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
-                f = jax.jit(jax.vmap(obj.search_cost))
-                g_rev = jax.jit(jax.vmap(jax.value_and_grad(obj.search_cost)))
-                g_fwd = jax.jit(jax.vmap(jax.jacfwd(obj.search_cost)))
+                jit = functools.partial(jax.jit, compiler_options=jaxctrl.compiler_options())
+                f = jit(jax.vmap(obj.search_cost))
+                g_rev = jit(jax.vmap(jax.value_and_grad(obj.search_cost)))
+                g_fwd = jit(jax.vmap(jax.jacfwd(obj.search_cost)))
                 for fn in (f, g_rev, g_fwd):
                     jax.block_until_ready(fn(z))
                 t_f = min(timed(lambda: f(z))[0] for _ in range(3))

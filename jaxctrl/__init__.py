@@ -12,6 +12,7 @@ from . import metrics as metrics
 from . import plants as plants
 from . import references as references
 from . import scenarios as scenarios
+from ._compile import compiler_options as compiler_options
 from .friction import Friction as Friction
 from .scenarios import Scenario as Scenario
 from .simulate import Trajectory as Trajectory

@@ -34,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from ._compile import filter_jit
 from ._custom_types import Array
 from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
 from ._validation import check_choice, check_positive
@@ -98,6 +99,17 @@ def _closed_loop(t, y, args):
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
     d_ctrl = controller.state_derivative(t, m, ref, ctrl_state)
     return d_plant, d_ctrl
+
+
+# One trace of the closed loop serves every RK stage and the size probe: JAX caches the jitted
+# function's trace by argument shapes, and XLA inlines the call, so the compiled step is the same.
+_closed_loop_traced_once = eqx.filter_jit(_closed_loop)
+
+
+def _equation_count(jaxpr) -> int:
+    """Equations of a jaxpr, counting through the nested `jit` of the traced-once loop."""
+    return sum(_equation_count(e.params["jaxpr"].jaxpr) if e.primitive.name in ("jit", "pjit")
+               else 1 for e in jaxpr.eqns)
 
 
 def _sample(scenario, controller, t, y):
@@ -173,7 +185,7 @@ def trace_count() -> int:
     return _TRACES[0]
 
 
-@eqx.filter_jit
+@filter_jit  # equinox.filter_jit, with jaxctrl's XLA options (see _compile)
 def _simulate(scenario: Scenario, controller: AbstractController, options: _Options):
     _TRACES[0] += 1  # Python side effect: runs at trace time only
     n_steps = scenario.n_steps
@@ -183,10 +195,12 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     dt = scenario.dt
     ts = t0 + jnp.arange(n_saves + 1, dtype=dtype) * (dt * options.save_every)
     y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
-    term = diffrax.ODETerm(_closed_loop)
+    term = diffrax.ODETerm(_closed_loop_traced_once)
     args = (scenario, controller)
     # the vector field's size (equations traced, nothing compiled) picks the stage layout
-    vf_size = len(jax.make_jaxpr(lambda t, y: _closed_loop(t, y, args))(t0, y0).jaxpr.eqns)
+    # (this first trace is the one the RK stages reuse)
+    vf_size = _equation_count(jax.make_jaxpr(
+        lambda t, y: _closed_loop_traced_once(t, y, args))(t0, y0).jaxpr)
     solver = make_solver(options.solver, options.autodiff, vf_size)
     failed = jnp.array(False)
     if options.solver in FIXED_STEP and options.engine == "scan":

@@ -139,7 +139,7 @@ def test_unrolling_is_chosen_for_small_vector_fields_only():
     assert isinstance(make_solver("rk4_erk", vector_field_eqns=1), RK4)
     assert isinstance(make_solver("heun", vector_field_eqns=10**6), diffrax.Heun)
     # the 2-DOF arm's closed loop is small, the autodiff-Lagrangian OTDIRM's is not
-    from jaxctrl.simulate import _closed_loop
+    from jaxctrl.simulate import _closed_loop, _closed_loop_traced_once, _equation_count
 
     for name, ctrl, small in (("two_link_ch3", "pidsmcb", True), ("otdirm_ch4", "bsmc", False)):
         scn = jaxctrl.scenarios.make(name, t1=0.01)
@@ -147,3 +147,32 @@ def test_unrolling_is_chosen_for_small_vector_fields_only():
         y0 = (scn.plant.initial_state(scn.q0, scn.qd0), c.init(scn))
         eqns = len(jax.make_jaxpr(lambda t, y: _closed_loop(t, y, (scn, c)))(0.0, y0).jaxpr.eqns)
         assert (eqns <= UNROLL_MAX_EQNS) == small
+        # simulate's probe counts through the jit of the traced-once closed loop
+        once = jax.make_jaxpr(lambda t, y: _closed_loop_traced_once(t, y, (scn, c)))(0.0, y0)
+        assert len(once.jaxpr.eqns) == 1 and _equation_count(once.jaxpr) == eqns
+
+
+def test_compiler_options_on_cpu_and_switch_off(monkeypatch):
+    from jaxctrl._compile import tree_float_dtype
+
+    options = jaxctrl.compiler_options(jnp.float64)
+    assert options["xla_cpu_use_fusion_emitters"] is False
+    assert "xla_cpu_use_fusion_emitters" not in jaxctrl.compiler_options(jnp.float32)
+    assert tree_float_dtype((jnp.zeros(2, jnp.float32), jnp.zeros(1))) == jnp.float64
+    assert tree_float_dtype((jnp.zeros(2, jnp.float32), 3)) == jnp.float32
+    monkeypatch.setenv("JAXCTRL_XLA_OPTIONS", "0")
+    assert jaxctrl.compiler_options() is None
+
+
+def test_simulate_with_and_without_compiler_options_agree(monkeypatch):
+    # same law, same steps: only code generation differs, so only rounding may
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.3)
+    ctrl = jaxctrl.controllers.make("pid", scn.plant)
+    tuned = jaxctrl.simulate(scn, ctrl)
+    monkeypatch.setenv("JAXCTRL_XLA_OPTIONS", "0")
+    default = jaxctrl.simulate(scn, ctrl)
+    np.testing.assert_allclose(np.asarray(tuned.q), np.asarray(default.q), rtol=1e-12, atol=1e-14)
+    # inside another transformation the outer compilation decides: no options, no error
+    batched = jax.jit(jax.vmap(lambda kp: jaxctrl.simulate(
+        scn, jaxctrl.controllers.make("pid", scn.plant, Kp=kp)).q[-1]))(jnp.array([[100.0, 100.0]]))
+    assert np.all(np.isfinite(np.asarray(batched)))

@@ -28,6 +28,7 @@ import numpy as np
 from jax import lax
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .._compile import compiler_options
 from ._base import AbstractTuner, Box
 from .objective import FunctionObjective, Objective
 
@@ -148,7 +149,8 @@ def compiled_batch_costs(objective, z, n_devices):
     if signature in _BATCH_COSTS:
         return _BATCH_COSTS[signature], 0.0
     t0 = time.perf_counter()
-    compiled = jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z).compile()
+    compiled = (jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z)
+                .compile(compiler_options(getattr(objective, "dtype", None))))
     _BATCH_COSTS[signature] = compiled
     return compiled, time.perf_counter() - t0
 
@@ -199,9 +201,25 @@ def _compiled_chunk(objective, args, length, n_devices, report):
         return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, report)
 
     t0 = time.perf_counter()
-    compiled = eqx.filter_jit(chunk).lower(*args).compile()
+    compiled = (eqx.filter_jit(chunk).lower(*args)
+                .compile(compiler_options(getattr(objective, "dtype", None))))
     _COMPILED[signature] = compiled
     return compiled, time.perf_counter() - t0
+
+
+@eqx.filter_jit
+def _start(tuner, box, key):
+    """The tuner's first state and the loop's key, in one small compiled call (op by op, the
+    first run in a process compiled every operation on its own: ~1 s)."""
+    k_init, k_run = jax.random.split(key)
+    return tuner.init(k_init, box), k_run
+
+
+@eqx.filter_jit
+def _finish(tuner, objective, state):
+    """The best natural gains and their cost."""
+    best_z, best_j = tuner.best(state)
+    return objective.decode(best_z), best_j
 
 
 def _signature(tuner, objective, n_iters, key_data) -> str:
@@ -291,8 +309,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     signature = _signature(tuner, objective, n_iters, key_data)
 
     box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
-    k_init, k_run = jax.random.split(key)
-    state = tuner.init(k_init, box)
+    state, k_run = _start(tuner, box, key)
     population = tuner.population_size(objective.dim)
     hist = {k: np.full(n_iters, np.inf) for k in ("best", "mean", "wall_s")}
     hist["n_diverged"] = np.zeros(n_iters, dtype=np.int64)
@@ -339,8 +356,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         _SINK[0] = None
         if bar is not None:
             bar.close()
-    best_z, best_j = tuner.best(state)
-    theta = np.asarray(objective.decode(best_z))
+    theta, best_j = (np.asarray(x) for x in _finish(tuner, objective, state))
     hist["n_evals"] = population * np.arange(1, n_iters + 1)
     return TuneResult(
         tuner=tuner.name, best_params=objective.named(theta), best_theta=theta,
