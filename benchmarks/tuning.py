@@ -48,8 +48,12 @@ def _args():
     p.add_argument("--dt", type=float, default=1e-3)
     p.add_argument("--sizes", default="1,16,256,1024,4096,16384", help="swarm sizes at 1 s")
     p.add_argument("--sizes-long", default="256,4096", help="swarm sizes at --t1 (5 s)")
+    p.add_argument("--numpy-sizes", default="4096",
+                   help="float64 swarm sizes at 1 s also run through the NumPy batch RK4")
     p.add_argument("--out", default="benchmarks/results/tuning.json")
-    return p.parse_args()
+    args = p.parse_args()
+    args.numpy_sizes = {int(v) for v in args.numpy_sizes.split(",") if v}
+    return args
 
 
 ARGS = _args() if __name__ == "__main__" else None
@@ -215,6 +219,15 @@ def throughput(args, save_every, plan):
                            compile_s=compile_s, run_s=run_s, particle_steps_per_s=steps / run_s,
                            flops_per_particle_step=(flops / steps) if flops else None,
                            fraction_of_peak=(flops / run_s / peaks[name]) if flops else None)
+                if name == "float64" and n in args.numpy_sizes and horizon == plan[0][0]:
+                    # the same batch through the NumPy batch-vectorised RK4 (one core: NumPy's
+                    # elementwise loops do not thread), the ratio the throughput target names
+                    np_s, _ = timed(lambda: ref.rk4_iste("pidsmcb", _gains("pidsmcb", np.exp(z)),
+                                                         _y0(n), horizon, args.dt, save_every, STEP, T_STEP))
+                    row.update(numpy_rk4_run_s=np_s, numpy_rk4_particle_steps_per_s=steps / np_s,
+                               ratio_vs_numpy_rk4=np_s / run_s)
+                    print(f"  NumPy batch RK4 N={n}: {steps / np_s / 1e6:.2f} M particle-steps/s "
+                          f"(jaxctrl x{np_s / run_s:.2f})")
                 rows.append(row)
                 frac = f"{row['fraction_of_peak']:.3%}" if flops else "n/a"
                 print(f"throughput {name} T={horizon:g}s N={n:6d}: {steps / run_s / 1e6:7.2f} M "
@@ -267,7 +280,7 @@ def main():
     results = dict(benchmark="tuning", scenario="two_link_ch3", cost="iste", t1=args.t1, dt=args.dt,
                    machine=machine())
     results["pso"] = {}
-    for law in args.laws.split(","):
+    for law in [v for v in args.laws.split(",") if v]:
         results["pso"][law], _ = pso_comparison(law, args, save_every)
     plan = [(1.0, [int(s) for s in args.sizes.split(",")]),
             (args.t1, [int(s) for s in args.sizes_long.split(",") if s])]

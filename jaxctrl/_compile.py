@@ -4,16 +4,17 @@ jaxctrl compiles its rollouts (`simulate`, the tuning loop, batch evaluation) wi
 options, measured on the 2-DOF arm under PIDSMCB, SMCB and PID (`benchmarks/solver_overhead.py`):
 
 - ``xla_cpu_use_fusion_emitters=False`` (float64 only): XLA's newer fusion emitter compiles the
-  `concatenate` fusions a vmapped rollout is made of (stacking per-joint terms into vectors and
-  matrices) about 4x slower than the classic loop emitter. With the classic emitter the whole
-  float64 rollout runs 1.5-4.6x faster, and two CPU devices scale 1.9x instead of 1.5x. In
-  float32 the classic emitter loses more on `tanh`/`exp` than it gains, so float32 keeps the
-  newer one.
+  `concatenate` fusions a vmapped rollout is made of (per-joint terms stacked into vectors and
+  matrices) about 4x slower than the classic loop emitter. With the classic emitter the float64
+  rollout ran 1.1-4.6x faster (30 and 4096 particles, three laws), and two CPU devices scaled
+  1.65-1.9x instead of 1.5x. In float32 the classic emitter's slower `tanh`/`exp` weigh more:
+  PIDSMCB at 4096 particles ran 1.6-2x slower with it, so float32 keeps the newer emitter.
 - ``xla_cpu_prefer_vector_width=512``: LLVM may use 512-bit vectors where the CPU has them
   (AVX-512); a no-op elsewhere.
 
-They change how XLA generates code, not what it computes: results agree with the default
-compilation to rounding. Set ``JAXCTRL_XLA_OPTIONS=0`` to compile with XLA's defaults.
+They change how XLA generates code, not the arithmetic: results agree with the default
+compilation to rounding (a chattering sliding-mode rollout amplifies rounding differences, as it
+does between any two compilations). Set ``JAXCTRL_XLA_OPTIONS=0`` to compile with XLA's defaults.
 On other backends (GPU) no options are passed. Options this XLA does not know are dropped.
 """
 
