@@ -282,7 +282,7 @@ def main():
     results["pso"] = {}
     for law in [v for v in args.laws.split(",") if v]:
         results["pso"][law], _ = pso_comparison(law, args, save_every)
-    plan = [(1.0, [int(s) for s in args.sizes.split(",")]),
+    plan = [(1.0, [int(s) for s in args.sizes.split(",") if s]),
             (args.t1, [int(s) for s in args.sizes_long.split(",") if s])]
     rows, peaks = throughput(args, save_every, plan)
     results["throughput"] = rows
