@@ -141,6 +141,11 @@ def _grad_mode(tuner, dim):
 _BATCH_COSTS: dict = {}
 
 
+def _compile(lowered, objective):
+    """Compile with jaxctrl's XLA options for the objective's dtype (see `jaxctrl._compile`)."""
+    return lowered.compile(compiler_options(getattr(objective, "dtype", None)))
+
+
 def compiled_batch_costs(objective, z, n_devices):
     """The compiled batch evaluation z (N, d) -> costs (N,) and the seconds spent compiling it
     (0 when cached), with the objective's arrays as constants as in the tuning loop; one per
@@ -149,8 +154,8 @@ def compiled_batch_costs(objective, z, n_devices):
     if signature in _BATCH_COSTS:
         return _BATCH_COSTS[signature], 0.0
     t0 = time.perf_counter()
-    compiled = (jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z)
-                .compile(compiler_options(getattr(objective, "dtype", None))))
+    compiled = _compile(jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z),
+                        objective)
     _BATCH_COSTS[signature] = compiled
     return compiled, time.perf_counter() - t0
 
@@ -201,8 +206,7 @@ def _compiled_chunk(objective, args, length, n_devices, report):
         return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, report)
 
     t0 = time.perf_counter()
-    compiled = (eqx.filter_jit(chunk).lower(*args)
-                .compile(compiler_options(getattr(objective, "dtype", None))))
+    compiled = _compile(eqx.filter_jit(chunk).lower(*args), objective)
     _COMPILED[signature] = compiled
     return compiled, time.perf_counter() - t0
 
