@@ -246,10 +246,10 @@ def gradient_cost(args, save_every, batches=(1, 64)):
             for batch in batches:
                 rng = np.random.default_rng(1)
                 z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
-                jit = functools.partial(jax.jit, compiler_options=jaxctrl.compiler_options())
-                f = jit(jax.vmap(obj.search_cost))
-                g_rev = jit(jax.vmap(jax.value_and_grad(obj.search_cost)))
-                g_fwd = jit(jax.vmap(jax.jacfwd(obj.search_cost)))
+                # the batch evaluations the tuners run (`tune.evaluate`, `tune.gradients`)
+                f = run_module.compiled_batch_costs(obj, z, 1)[0]
+                g_rev = run_module.compiled_batch_gradients(obj, z, 1, "reverse")[0]
+                g_fwd = run_module.compiled_batch_gradients(obj, z, 1, "forward")[0]
                 for fn in (f, g_rev, g_fwd):
                     jax.block_until_ready(fn(z))
                 t_f = min(timed(lambda: f(z))[0] for _ in range(3))
@@ -261,16 +261,22 @@ def gradient_cost(args, save_every, batches=(1, 64)):
                                 forward_over_rollout=t_w / t_f)
                 print(f"gradient {law} {len(params)} gains, batch {batch}: rollout "
                       f"{t_f * 1e3:.1f} ms, reverse x{t_r / t_f:.1f}, forward x{t_w / t_f:.1f}")
-    obj = tune.objective(scn, "pidsmcb", PARAMS["pidsmcb"], save_every=save_every)
-    curves = {}
-    for name, tuner, iters in (("pso", tune.PSO(n_particles=30), 10),
-                               ("gradient", tune.Gradient(n_starts=4), 75)):
-        res = tune.run(tuner, obj, jax.random.key(0), iters, progress=False)
-        curves[name] = dict(best_cost=res.best_cost, wall_s=res.wall_s,
-                            history_best=res.history["best"].tolist(),
-                            history_wall_s=res.history["wall_s"].tolist())
-        print(f"{name}: best {res.best_cost:.5g} after {res.n_evals} evals, {res.wall_s:.2f} s")
-    out["best_cost_against_wall_time"] = curves
+    # pidsmcb's chattering boundary layer makes its ISTE rough at rounding level (forward
+    # tangents of 1e255), so a gradient descent there follows rounding; computed-torque PID is
+    # smooth, and shows what the gradient tuner does where gradients carry information
+    for law, params, key in (("pidsmcb", PARAMS["pidsmcb"], "best_cost_against_wall_time"),
+                             ("pid", ["Kp", "Ki", "Kd"], "best_cost_against_wall_time_pid")):
+        obj = tune.objective(scn, law, params, save_every=save_every)
+        curves = {}
+        for name, tuner, iters in (("pso", tune.PSO(n_particles=30), 10),
+                                   ("gradient", tune.Gradient(n_starts=4), 75)):
+            res = tune.run(tuner, obj, jax.random.key(0), iters, progress=False)
+            curves[name] = dict(best_cost=res.best_cost, wall_s=res.wall_s,
+                                history_best=res.history["best"].tolist(),
+                                history_wall_s=res.history["wall_s"].tolist())
+            print(f"{law} {name}: best {res.best_cost:.5g} after {res.n_evals} evals, "
+                  f"{res.wall_s:.2f} s")
+        out[key] = curves
     return out
 
 

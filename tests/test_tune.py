@@ -47,6 +47,23 @@ def test_objective_jit_vmap_grad(pid_objective):
     np.testing.assert_allclose(jax.jit(jax.jacfwd(lambda t: forward(t)))(thetas[0]), g, rtol=1e-9)
 
 
+def test_batch_gradients_forward_and_reverse_agree_row_by_row(pid_objective):
+    # distinct rows and gains of different scales: a tangent axis mixed up with the row axis fails
+    thetas = jnp.array([[400.0, 50.0], [800.0, 90.0], [300.0, 120.0]])
+    costs, forward = tune.gradients(pid_objective, thetas, mode="forward", devices=1)
+    costs_r, reverse = tune.gradients(pid_objective, thetas, mode="reverse", devices=1)
+    np.testing.assert_allclose(costs, tune.evaluate(pid_objective, thetas, devices=1), rtol=1e-12)
+    np.testing.assert_allclose(costs_r, costs, rtol=1e-12)
+    np.testing.assert_allclose(forward, reverse, rtol=1e-8)
+    # dJ/dz = theta dJ/dtheta (log coordinates), against the objective's own gradient
+    for theta, row in zip(thetas, forward):
+        np.testing.assert_allclose(row, theta * jax.grad(pid_objective)(theta), rtol=1e-8)
+    with pytest.raises(ValueError, match="parameter 'mode'"):
+        tune.gradients(pid_objective, thetas, mode="sideways")
+    from jaxctrl.tune.run import auto_mode
+    assert (auto_mode(10), auto_mode(11)) == ("forward", "reverse")
+
+
 def test_per_joint_addresses_and_fixed_gains():
     obj = tune.objective(SCN, "pid", ["Kp[1]"], gains={"Ki": 0.0})
     ctrl = obj.controller_for(jnp.array([321.0]))

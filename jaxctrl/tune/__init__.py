@@ -23,6 +23,7 @@ from .objective import objective as objective
 from .pso import PSO as PSO
 from .run import TuneResult as TuneResult
 from .run import evaluate as evaluate
+from .run import gradients as gradients
 from .run import run as run
 
 TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}

@@ -5,11 +5,12 @@
 in search coordinates (log gains), so a learning rate of 0.05 means steps of about 5 % of each
 gain. dJ/dz is the derivative of the whole rollout (plant, controller, adaptation laws)
 with respect to the gains: reverse mode (`mode="reverse"`, memory bounded by checkpointing
-every saved sample) or forward mode (`mode="forward"`, one tangent per gain; cheaper for a
-handful of gains); `mode="auto"` (default) takes forward mode up to 5 gains and reverse mode
-above (measured on pidsmcb, 5 s: a value-and-gradient costs 3.0 rollouts forward vs 8.4
-reverse for 5 gains, 13.8 vs 7.1 for 10). `n_starts` descents run side by side (vmapped multi-start), the first from
-the current gains, the rest uniform in the box. A start whose cost is +inf (the rollout
+every saved sample) or forward mode (`mode="forward"`, one tangent per gain; cheaper for up to
+about ten gains); `mode="auto"` (default) takes forward mode up to 10 gains and reverse mode
+above (measured on pidsmcb, 5 s, 4 starts: a value-and-gradient costs 6.0 rollouts forward vs
+18.4 reverse for 5 gains, 8.8 vs 18.9 for 10; `tune.run.FORWARD_MAX_GAINS`). `n_starts`
+descents run side by side (vmapped multi-start), the first from the current gains, the rest
+uniform in the box. A start whose cost is +inf (the rollout
 diverged) or whose gradient is not finite steps back halfway towards its own best point and
 restarts its optimiser moments there, so divergence never produces NaN.
 

@@ -29,6 +29,7 @@ from jax import lax
 from jax.sharding import Mesh, PartitionSpec
 
 from .._compile import compiler_options, filter_jit, setup_options
+from .._validation import check_choice
 from ._base import AbstractTuner, Box
 from .objective import FunctionObjective, Objective
 
@@ -90,6 +91,26 @@ def _padded_rows(population, n_devices, evaluation_only):
     return rows * n_devices
 
 
+def _forward_values_and_gradients(f):
+    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate.
+
+    The tangent axis is the outermost batch axis, (d, P, ...) arrays beside the primal
+    (P, ...) ones, so each primal value broadcasts along the major axis and the tangent loops
+    run over contiguous rows. With the tangent axis inside the row axis, (P, d, ...), every
+    broadcast strides: measured on pidsmcb (5 s), 64 rows took 13.5 -> 6.6 rollouts per
+    value-and-gradient for 5 gains and 24.6 -> 11.1 for 10 (same values; 1 row unchanged).
+    """
+    def values_and_gradients(zs):
+        d = zs.shape[1]
+        basis = jnp.broadcast_to(jnp.eye(d, dtype=zs.dtype)[:, None, :], (d,) + zs.shape)
+        per_row = jax.vmap(f)
+        values, tangents = jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)),
+                                    out_axes=(None, 0))(basis)
+        return values, tangents.T
+
+    return values_and_gradients
+
+
 def _evaluate(objective, z, n_devices, grad_mode=None):
     """Costs (and, with grad_mode "forward"/"reverse", gradients) of the rows of z.
 
@@ -103,19 +124,13 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
         z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
     f = objective.search_cost
     if grad_mode is None:
-        def per_row(x):
-            return (f(x),)
+        local = lambda zz: (jax.vmap(f)(zz),)  # noqa: E731
     elif grad_mode == "forward":
         if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
             f = dataclasses.replace(objective, autodiff="forward").search_cost
-
-        def per_row(x):
-            basis = jnp.eye(x.shape[0], dtype=x.dtype)
-            values, tangents = jax.vmap(lambda v: jax.jvp(f, (x,), (v,)))(basis)
-            return values[0], tangents
+        local = _forward_values_and_gradients(f)
     else:
-        per_row = jax.value_and_grad(f)
-    local = jax.vmap(per_row)
+        local = jax.vmap(jax.value_and_grad(f))
     if n_devices > 1:
         mesh = Mesh(np.array(jax.devices()[:n_devices]), ("population",))
         rows = PartitionSpec("population")
@@ -162,9 +177,20 @@ def _grad_mode(tuner, dim):
     if not tuner.needs_grad:
         return None
     mode = getattr(tuner, "mode", "reverse")
-    if mode == "auto":
-        return "forward" if dim <= 5 else "reverse"
-    return mode
+    return auto_mode(dim) if mode == "auto" else mode
+
+
+def auto_mode(dim):
+    """The autodiff mode "auto" picks for `dim` gains: forward up to `FORWARD_MAX_GAINS`,
+    reverse above."""
+    return "forward" if dim <= FORWARD_MAX_GAINS else "reverse"
+
+
+# Forward mode costs about one extra rollout per gain, reverse mode a constant 11-20 rollouts
+# (checkpointed adjoint). Measured on pidsmcb (5 s, one device) in rollouts per value-and-gradient,
+# forward / reverse: 5 gains 4.3 / 14.2 (2 starts), 6.0 / 18.4 (4), 8.2 / 20.3 (16);
+# 10 gains 8.8 / 18.9 (4 starts), 14.5 / 18.5 (16), 11.8 / 11.1 (64).
+FORWARD_MAX_GAINS = 10
 
 
 _BATCH_COSTS: dict = {}
@@ -179,12 +205,25 @@ def compiled_batch_costs(objective, z, n_devices):
     """The compiled batch evaluation z (N, d) -> costs (N,) and the seconds spent compiling it
     (0 when cached), with the objective's arrays as constants as in the tuning loop; one per
     objective, batch shape and device count."""
-    signature = (_value_key(objective), z.shape, str(z.dtype), n_devices)
+    return _compiled_batch(objective, z, n_devices, None)
+
+
+def compiled_batch_gradients(objective, z, n_devices, mode):
+    """Like `compiled_batch_costs`, for z (N, d) -> (costs (N,), dJ/dz (N, d)) in `mode`
+    ("forward" or "reverse"), the evaluation a gradient tuner's iteration makes."""
+    return _compiled_batch(objective, z, n_devices, mode)
+
+
+def _compiled_batch(objective, z, n_devices, grad_mode):
+    signature = (_value_key(objective), z.shape, str(z.dtype), n_devices, grad_mode)
     if signature in _BATCH_COSTS:
         return _BATCH_COSTS[signature], 0.0
     t0 = time.perf_counter()
-    compiled = _compile(jax.jit(lambda zz: _evaluate(objective, zz, n_devices)[0]).lower(z),
-                        objective)
+    if grad_mode is None:
+        fun = lambda zz: _evaluate(objective, zz, n_devices)[0]  # noqa: E731
+    else:
+        fun = lambda zz: _evaluate(objective, zz, n_devices, grad_mode)  # noqa: E731
+    compiled = _compile(jax.jit(fun).lower(z), objective)
     _BATCH_COSTS[signature] = compiled
     return compiled, time.perf_counter() - t0
 
@@ -193,15 +232,36 @@ def _batch_costs(objective, z, n_devices):
     return compiled_batch_costs(objective, z, n_devices)[0](z)
 
 
+def _check_batch(owner, objective, theta):
+    theta = jnp.asarray(theta)
+    if theta.ndim != 2 or theta.shape[1] != objective.dim:
+        raise ValueError(f"{owner}: parameter 'theta' must have shape (N, {objective.dim}), "
+                         f"got {tuple(theta.shape)}")
+    return theta
+
+
 def evaluate(objective, theta, devices: Optional[int] = None):
     """Costs of a batch of natural gain vectors theta (N, d) in one compiled, vmapped call,
     sharded over `devices` (default: all) like a tuner's population: a gain sweep."""
-    theta = jnp.asarray(theta)
-    if theta.ndim != 2 or theta.shape[1] != objective.dim:
-        raise ValueError(f"tune.evaluate: parameter 'theta' must have shape (N, {objective.dim}), "
-                         f"got {tuple(theta.shape)}")
+    theta = _check_batch("tune.evaluate", objective, theta)
     n_devices = len(jax.devices()) if devices is None else int(devices)
     return _batch_costs(objective, objective.encode(theta), n_devices)
+
+
+def gradients(objective, theta, mode: str = "auto", devices: Optional[int] = None):
+    """Costs and gradients dJ/dz of a batch of natural gain vectors theta (N, d), z the search
+    coordinates (log gains where positive: dJ/dz = theta dJ/dtheta there), in one compiled
+    call through the solver, as a `Gradient` tuner's iteration computes them.
+
+    mode: "forward" (one tangent per gain), "reverse" (checkpointed adjoint), or "auto"
+    (forward up to 10 gains, as `Gradient(mode="auto")`). Returns (costs (N,), grads (N, d)).
+    """
+    theta = _check_batch("tune.gradients", objective, theta)
+    check_choice("tune.gradients", "mode", mode, ("auto", "forward", "reverse"))
+    mode = auto_mode(objective.dim) if mode == "auto" else mode
+    n_devices = len(jax.devices()) if devices is None else int(devices)
+    z = objective.encode(theta)
+    return compiled_batch_gradients(objective, z, n_devices, mode)[0](z)
 
 
 def _value_key(tree):
