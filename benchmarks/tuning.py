@@ -29,7 +29,6 @@ so that the sharded swarm runs on K cores.
 from __future__ import annotations
 
 import argparse
-import functools
 import os
 import sys
 import time
@@ -69,7 +68,7 @@ import jaxctrl  # noqa: E402
 from jaxctrl import tune  # noqa: E402
 import importlib  # noqa: E402
 
-run_module = importlib.import_module("jaxctrl.tune.run")
+run_module = importlib.import_module("jaxctrl.tune.batch")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _two_link_numpy as ref  # noqa: E402

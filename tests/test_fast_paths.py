@@ -158,7 +158,7 @@ def test_single_scenario_objective_equals_the_batched_path(pidsmcb_case):
 def test_batch_evaluation_with_constant_objective_equals_single_calls(pidsmcb_case):
     scn, _ = pidsmcb_case
     obj = tune.objective(scn, "pid", ["Kp", "Kd"])  # smooth: rounding does not grow
-    # 6 rows: evaluated as 8 on one device (padded to whole vectors, see run._padded_rows)
+    # 6 rows: evaluated as 8 on one device (padded to whole vectors, see batch._padded_rows)
     theta = np.asarray(obj.decode(obj.z0))[None] * np.array(
         [[1.0, 1.0], [1.5, 0.5], [0.5, 2.0], [1.2, 1.1], [0.8, 0.9], [2.0, 1.5]])
     batch = np.asarray(tune.evaluate(obj, theta, devices=1))
@@ -172,7 +172,7 @@ def test_batch_evaluation_with_constant_objective_equals_single_calls(pidsmcb_ca
 
 
 def test_padded_rows_fill_whole_vectors_per_device():
-    from jaxctrl.tune.run import _padded_rows
+    from jaxctrl.tune.batch import _padded_rows
 
     assert [_padded_rows(n, 1, True) for n in (1, 3, 4, 7, 8, 9, 12, 15, 16)] == [
         1, 3, 8, 8, 8, 9, 16, 16, 16]

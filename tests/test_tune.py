@@ -60,7 +60,7 @@ def test_batch_gradients_forward_and_reverse_agree_row_by_row(pid_objective):
         np.testing.assert_allclose(row, theta * jax.grad(pid_objective)(theta), rtol=1e-8)
     with pytest.raises(ValueError, match="parameter 'mode'"):
         tune.gradients(pid_objective, thetas, mode="sideways")
-    from jaxctrl.tune.run import auto_mode
+    from jaxctrl.tune.batch import auto_mode
     assert (auto_mode(10), auto_mode(11)) == ("forward", "reverse")
 
 

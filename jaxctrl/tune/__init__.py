@@ -13,6 +13,8 @@ multi-start), `Gradient` (optax through the solver), `Evosax` (any evosax strate
 from ._base import AbstractTuner as AbstractTuner
 from ._base import Box as Box
 from .evosax_adapter import Evosax as Evosax
+from .batch import evaluate as evaluate
+from .batch import gradients as gradients
 from .ga import GA as GA
 from .gradient import Gradient as Gradient
 from .nelder_mead import NelderMead as NelderMead
@@ -22,8 +24,6 @@ from .objective import Objective as Objective
 from .objective import objective as objective
 from .pso import PSO as PSO
 from .run import TuneResult as TuneResult
-from .run import evaluate as evaluate
-from .run import gradients as gradients
 from .run import run as run
 
 TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}

@@ -26,11 +26,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import lax
-from jax.sharding import Mesh, PartitionSpec
 
-from .._compile import compiler_options, filter_jit, setup_options
-from .._validation import check_choice
+from .._compile import filter_jit, setup_options
 from ._base import AbstractTuner, Box
+from .batch import _compile, _evaluate, _value_key, auto_mode
 from .objective import FunctionObjective, Objective
 
 _FORMAT = 1
@@ -75,75 +74,6 @@ def _report(i, best):
         sink(int(i), float(best))
 
 
-# XLA's CPU loops run 8 float64 (AVX-512) lanes at a time and the leftover rows one by one, so
-# a per-device batch just short of a multiple of 8 costs more than the multiple: measured on the
-# 2-DOF arm (PIDSMCB, 2 devices) 8.2 us per step for 30 particles, 5.9-6.4 us for 32
-_LANES = 8
-
-
-def _padded_rows(population, n_devices, evaluation_only):
-    """Rows to evaluate: a multiple of the device count, and for plain evaluation each device's
-    share rounded up to a multiple of `_LANES` when that adds at most half a vector of rows
-    (a share of 9 stays 9: seven padded rows would cost more than one leftover row)."""
-    rows = -(-population // n_devices)
-    if evaluation_only and rows % _LANES >= _LANES // 2:
-        rows += _LANES - rows % _LANES
-    return rows * n_devices
-
-
-def _forward_values_and_gradients(f):
-    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate.
-
-    The tangent axis is the outermost batch axis, (d, P, ...) arrays beside the primal
-    (P, ...) ones, so each primal value broadcasts along the major axis and the tangent loops
-    run over contiguous rows. With the tangent axis inside the row axis, (P, d, ...), every
-    broadcast strides: measured on pidsmcb (5 s), 64 rows took 13.5 -> 6.6 rollouts per
-    value-and-gradient for 5 gains and 24.6 -> 11.1 for 10 (same values; 1 row unchanged).
-    """
-    def values_and_gradients(zs):
-        d = zs.shape[1]
-        basis = jnp.broadcast_to(jnp.eye(d, dtype=zs.dtype)[:, None, :], (d,) + zs.shape)
-        per_row = jax.vmap(f)
-        values, tangents = jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)),
-                                    out_axes=(None, 0))(basis)
-        return values, tangents.T
-
-    return values_and_gradients
-
-
-def _evaluate(objective, z, n_devices, grad_mode=None):
-    """Costs (and, with grad_mode "forward"/"reverse", gradients) of the rows of z.
-
-    Over several devices, each evaluates its own slice of the population (`jax.shard_map`):
-    the rollouts never communicate, and a manual region spares XLA's sharding propagation
-    the whole rollout (measured: 1.0 s of a 3.3 s compile of a PSO loop with 2 devices).
-    """
-    population = z.shape[0]
-    pad = _padded_rows(population, n_devices, grad_mode is None) - population
-    if pad:
-        z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
-    f = objective.search_cost
-    if grad_mode is None:
-        local = lambda zz: (jax.vmap(f)(zz),)  # noqa: E731
-    elif grad_mode == "forward":
-        if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
-            f = dataclasses.replace(objective, autodiff="forward").search_cost
-        local = _forward_values_and_gradients(f)
-    else:
-        local = jax.vmap(jax.value_and_grad(f))
-    if n_devices > 1:
-        mesh = Mesh(np.array(jax.devices()[:n_devices]), ("population",))
-        rows = PartitionSpec("population")
-        n_out = 1 if grad_mode is None else 2
-        # check_vma=False: a rollout's initial state is the same on every device and its
-        # carry becomes device-varying in the loop, which the check would reject
-        local = jax.shard_map(local, mesh=mesh, in_specs=rows, out_specs=(rows,) * n_out,
-                              check_vma=False)
-    out = local(z)
-    costs = out[0][:population]
-    return costs, (None if grad_mode is None else out[1][:population])
-
-
 def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, report):
     def body(state, j):
         i = start + j
@@ -178,98 +108,6 @@ def _grad_mode(tuner, dim):
         return None
     mode = getattr(tuner, "mode", "reverse")
     return auto_mode(dim) if mode == "auto" else mode
-
-
-def auto_mode(dim):
-    """The autodiff mode "auto" picks for `dim` gains: forward up to `FORWARD_MAX_GAINS`,
-    reverse above."""
-    return "forward" if dim <= FORWARD_MAX_GAINS else "reverse"
-
-
-# Forward mode costs about one extra rollout per gain, reverse mode a constant 11-20 rollouts
-# (checkpointed adjoint). Measured on pidsmcb (5 s, one device) in rollouts per value-and-gradient,
-# forward / reverse: 5 gains 4.3 / 14.2 (2 starts), 6.0 / 18.4 (4), 8.2 / 20.3 (16);
-# 10 gains 8.8 / 18.9 (4 starts), 14.5 / 18.5 (16), 11.8 / 11.1 (64).
-FORWARD_MAX_GAINS = 10
-
-
-_BATCH_COSTS: dict = {}
-
-
-def _compile(lowered, objective):
-    """Compile with jaxctrl's XLA options for the objective's dtype (see `jaxctrl._compile`)."""
-    return lowered.compile(compiler_options(getattr(objective, "dtype", None)))
-
-
-def compiled_batch_costs(objective, z, n_devices):
-    """The compiled batch evaluation z (N, d) -> costs (N,) and the seconds spent compiling it
-    (0 when cached), with the objective's arrays as constants as in the tuning loop; one per
-    objective, batch shape and device count."""
-    return _compiled_batch(objective, z, n_devices, None)
-
-
-def compiled_batch_gradients(objective, z, n_devices, mode):
-    """Like `compiled_batch_costs`, for z (N, d) -> (costs (N,), dJ/dz (N, d)) in `mode`
-    ("forward" or "reverse"), the evaluation a gradient tuner's iteration makes."""
-    return _compiled_batch(objective, z, n_devices, mode)
-
-
-def _compiled_batch(objective, z, n_devices, grad_mode):
-    signature = (_value_key(objective), z.shape, str(z.dtype), n_devices, grad_mode)
-    if signature in _BATCH_COSTS:
-        return _BATCH_COSTS[signature], 0.0
-    t0 = time.perf_counter()
-    if grad_mode is None:
-        fun = lambda zz: _evaluate(objective, zz, n_devices)[0]  # noqa: E731
-    else:
-        fun = lambda zz: _evaluate(objective, zz, n_devices, grad_mode)  # noqa: E731
-    compiled = _compile(jax.jit(fun).lower(z), objective)
-    _BATCH_COSTS[signature] = compiled
-    return compiled, time.perf_counter() - t0
-
-
-def _batch_costs(objective, z, n_devices):
-    return compiled_batch_costs(objective, z, n_devices)[0](z)
-
-
-def _check_batch(owner, objective, theta):
-    theta = jnp.asarray(theta)
-    if theta.ndim != 2 or theta.shape[1] != objective.dim:
-        raise ValueError(f"{owner}: parameter 'theta' must have shape (N, {objective.dim}), "
-                         f"got {tuple(theta.shape)}")
-    return theta
-
-
-def evaluate(objective, theta, devices: Optional[int] = None):
-    """Costs of a batch of natural gain vectors theta (N, d) in one compiled, vmapped call,
-    sharded over `devices` (default: all) like a tuner's population: a gain sweep."""
-    theta = _check_batch("tune.evaluate", objective, theta)
-    n_devices = len(jax.devices()) if devices is None else int(devices)
-    return _batch_costs(objective, objective.encode(theta), n_devices)
-
-
-def gradients(objective, theta, mode: str = "auto", devices: Optional[int] = None):
-    """Costs and gradients dJ/dz of a batch of natural gain vectors theta (N, d), z the search
-    coordinates (log gains where positive: dJ/dz = theta dJ/dtheta there), in one compiled
-    call through the solver, as a `Gradient` tuner's iteration computes them.
-
-    mode: "forward" (one tangent per gain), "reverse" (checkpointed adjoint), or "auto"
-    (forward up to 10 gains, as `Gradient(mode="auto")`). Returns (costs (N,), grads (N, d)).
-    """
-    theta = _check_batch("tune.gradients", objective, theta)
-    check_choice("tune.gradients", "mode", mode, ("auto", "forward", "reverse"))
-    mode = auto_mode(objective.dim) if mode == "auto" else mode
-    n_devices = len(jax.devices()) if devices is None else int(devices)
-    z = objective.encode(theta)
-    return compiled_batch_gradients(objective, z, n_devices, mode)[0](z)
-
-
-def _value_key(tree):
-    """A hashable key of a pytree's structure, static parts and array values."""
-    dynamic, static = eqx.partition(tree, eqx.is_array)
-    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
-    return (treedef, tuple((x.shape, str(x.dtype), np.asarray(x).tobytes()) for x in leaves),
-            tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))
 
 
 def _compiled_chunk(objective, args, length, n_devices, report):
