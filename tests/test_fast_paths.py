@@ -179,6 +179,24 @@ def test_padded_rows_fill_whole_vectors_per_device():
     assert _padded_rows(30, 2, True) == 32 and _padded_rows(18, 2, True) == 18
     assert _padded_rows(5, 4, True) == 8  # a multiple of the device count first
     assert _padded_rows(30, 2, False) == 30  # gradients: not padded
+    # more than one chunk per device: whole chunks of whole vectors, as even as possible
+    assert _padded_rows(4096, 2, True) == 4096 and _padded_rows(16384, 2, True) == 16384
+    assert _padded_rows(2049, 1, True) == 2 * 1032 and _padded_rows(8193, 1, True) == 5 * 1640
+    assert _padded_rows(4097, 1, False) == 4097
+
+
+def test_chunked_batch_evaluation_equals_single_calls(pidsmcb_case, monkeypatch):
+    from jaxctrl.tune import batch as batch_module
+
+    monkeypatch.setattr(batch_module, "_CHUNK_ROWS", 8)  # 20 rows: 3 chunks of 8
+    assert batch_module._padded_rows(20, 1, True) == 24
+    scn, _ = pidsmcb_case
+    obj = tune.objective(scn, "pid", ["Kp", "Kd"], bounds=[(300.0, 900.0), (40.0, 130.0)])
+    theta = np.stack(np.meshgrid(np.linspace(300, 900, 5), np.linspace(40, 130, 4)), -1).reshape(-1, 2)
+    chunked = np.asarray(tune.evaluate(obj, theta, devices=1))
+    single = np.array([float(obj(t)) for t in theta[[0, 7, 13, 19]]])
+    np.testing.assert_allclose(chunked[[0, 7, 13, 19]], single, rtol=1e-12)
+    assert len(np.unique(chunked)) == 20  # every row its own rollout, in order
 
 
 def test_unrolling_is_chosen_for_small_vector_fields_only():

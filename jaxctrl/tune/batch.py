@@ -2,7 +2,8 @@
 
 `evaluate(objective, theta)` and `gradients(objective, theta)` run what one iteration of a
 tuner runs: every row a rollout, vmapped, and over several devices each device its own rows
-(`jax.shard_map`). `run` builds its loop on `_evaluate`; the compiled batch functions are
+(`jax.shard_map`); a large plain evaluation runs each device's rows in chunks of
+`_CHUNK_ROWS`. `run` builds its loop on `_evaluate`; the compiled batch functions are
 cached per objective, batch shape, device count and mode.
 """
 
@@ -16,6 +17,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 from jax.sharding import Mesh, PartitionSpec
 
 from .._compile import compiler_options
@@ -28,14 +30,49 @@ from .objective import Objective
 _LANES = 8
 
 
+# A device's rows are evaluated in chunks of at most this many, one chunk after another: the
+# step's working set (a few dozen (rows, 2) float64 arrays) then stays in the core's L2 cache.
+# Measured on the 2-DOF arm (PIDSMCB, 1 s, 2 devices, float64): 16384 particles ran at 7.0 M
+# particle-steps/s in one piece (8192 rows per device) and at 11-13 M in chunks of 2048
+# (chunks of 512-4096 gave 10-12 M).
+_CHUNK_ROWS = 2048
+
+
+def _chunk_shape(rows):
+    """(chunks, rows per chunk) for a device's `rows`: chunks of at most `_CHUNK_ROWS` rows,
+    as even as possible, each a multiple of `_LANES` when there is more than one."""
+    if rows <= _CHUNK_ROWS:
+        return 1, rows
+    chunks = -(-rows // _CHUNK_ROWS)
+    size = -(-rows // chunks)
+    return chunks, size + (-size) % _LANES
+
+
 def _padded_rows(population, n_devices, evaluation_only):
     """Rows to evaluate: a multiple of the device count, and for plain evaluation each device's
     share rounded up to a multiple of `_LANES` when that adds at most half a vector of rows
-    (a share of 9 stays 9: seven padded rows would cost more than one leftover row)."""
+    (a share of 9 stays 9: seven padded rows would cost more than one leftover row), and to
+    whole chunks (`_chunk_shape`) when it is larger than one chunk."""
     rows = -(-population // n_devices)
     if evaluation_only and rows % _LANES >= _LANES // 2:
         rows += _LANES - rows % _LANES
+    if evaluation_only:
+        chunks, size = _chunk_shape(rows)
+        rows = chunks * size
     return rows * n_devices
+
+
+def _chunked_values(f):
+    """zs (R, d) -> f per row, in `_chunk_shape(R)` chunks evaluated one after another."""
+    per_row = jax.vmap(f)
+
+    def values(zs):
+        chunks, size = _chunk_shape(zs.shape[0])
+        if chunks == 1:
+            return (per_row(zs),)
+        return (lax.map(per_row, zs.reshape((chunks, size) + zs.shape[1:])).reshape(-1),)
+
+    return values
 
 
 def _forward_values_and_gradients(f):
@@ -71,7 +108,7 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
         z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
     f = objective.search_cost
     if grad_mode is None:
-        local = lambda zz: (jax.vmap(f)(zz),)  # noqa: E731
+        local = _chunked_values(f)
     elif grad_mode == "forward":
         if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
             f = dataclasses.replace(objective, autodiff="forward").search_cost
