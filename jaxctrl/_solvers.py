@@ -64,6 +64,28 @@ def _axpy_sum(y0, pairs):
     return jax.tree_util.tree_map(combine, y0, *[k for _, k in pairs])
 
 
+def _tie_to_last_stage(y1, k_last):
+    """y1 + 0 * (the sum of the last stage's same-shaped leaves), leaf by leaf: the same values
+    while the last stage is finite; a non-finite entry of it makes the aligned entries of those
+    leaves non-finite too, so a diverged step still reads as diverged.
+
+    Why: a leaf whose update does not need the last stage (the PID integral state) is updated
+    early, and the last stage's fused loop is then the last reader of that leaf's copy of the
+    loop state. XLA gives the loop's output that copy's buffer, and the loop's LLVM code, whose
+    run-time check finds its output overlapping an input, takes its scalar path. Tying every
+    leaf's update to the last stage makes the update the last reader. Measured on the 2-DOF arm
+    (PIDSMCB, 4096 particles, 2 devices): that loop 84 -> 23 us per step in XLA's per-thunk
+    profile, the step 575 -> 515 us, throughput +7 % (median of 3 interleaved runs).
+    """
+    last = jax.tree_util.tree_leaves(k_last)
+
+    def tie(leaf):
+        same = [k for k in last if k.shape == leaf.shape and k.dtype == leaf.dtype]
+        return leaf + 0.0 * sum(same) if same else leaf
+
+    return jax.tree_util.tree_map(tie, y1)
+
+
 class UnrolledERK(diffrax.AbstractSolver):
     """An explicit Runge-Kutta method (a diffrax `ButcherTableau`) with unrolled stages.
 
@@ -104,7 +126,7 @@ class UnrolledERK(diffrax.AbstractSolver):
         for c_i, row in zip(self.c, self.a_lower):
             y_i = _axpy_sum(y0, list(zip(row, ks)))
             ks.append(terms.vf_prod(t0 + c_i * h, y_i, args, control))
-        y1 = _axpy_sum(y0, list(zip(self.b_sol, ks)))
+        y1 = _tie_to_last_stage(_axpy_sum(y0, list(zip(self.b_sol, ks))), ks[-1])
         return y1, None, dict(y0=y0, y1=y1), None, diffrax.RESULTS.successful
 
     def func(self, terms, t0, y0, args):

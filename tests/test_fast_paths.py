@@ -137,6 +137,20 @@ def test_unrolled_rk4_is_fourth_order():
     assert 14.0 < errors[0] / errors[1] < 18.0  # 2^4 = 16
 
 
+def test_unrolled_step_is_tied_to_its_last_stage_without_changing_values():
+    from jaxctrl._solvers import _tie_to_last_stage
+
+    y1 = (jnp.array([1.0, -2.0]), jnp.array([0.5, 4.0]), jnp.array([3.0]))
+    finite = (jnp.array([5.0, -7.0]), jnp.array([1e300, 2.0]), jnp.array([9.0]))
+    for a, b in zip(_tie_to_last_stage(y1, finite), y1):
+        np.testing.assert_array_equal(a, b)  # bit for bit
+    blown = (jnp.array([jnp.inf, 1.0]), jnp.array([0.0, 0.0]), jnp.array([1.0]))
+    tied = _tie_to_last_stage(y1, blown)
+    assert not np.isfinite(tied[0][0]) and not np.isfinite(tied[1][0])  # the aligned entries
+    np.testing.assert_array_equal(tied[1][1], y1[1][1])
+    np.testing.assert_array_equal(tied[2], y1[2])  # no same-shaped stage leaf: untouched
+
+
 def test_unrolled_rk4_forward_and_reverse_mode_agree(pidsmcb_case):
     scn, _ = pidsmcb_case
     obj = tune.objective(scn, "pid", ["Kp", "Kd"], save_every=10)  # smooth: see above
