@@ -68,7 +68,7 @@ import jaxctrl  # noqa: E402
 from jaxctrl import tune  # noqa: E402
 import importlib  # noqa: E402
 
-run_module = importlib.import_module("jaxctrl.tune.batch")
+batch_module = importlib.import_module("jaxctrl.tune.batch")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _two_link_numpy as ref  # noqa: E402
@@ -206,7 +206,7 @@ def throughput(args, save_every, plan):
                 theta = jnp.asarray(np.exp(z))
                 n_dev = len(jax.devices()) if n >= len(jax.devices()) else 1
                 z_batch = obj.encode(theta)
-                compiled, compile_s = run_module.compiled_batch_costs(obj, z_batch, n_dev)
+                compiled, compile_s = batch_module.compiled_batch_costs(obj, z_batch, n_dev)
                 call = lambda: compiled(z_batch)  # noqa: E731
                 call()
                 run_s = min(timed(call)[0] for _ in range(2 if n >= 4096 else 3))
@@ -246,9 +246,9 @@ def gradient_cost(args, save_every, batches=(1, 64)):
                 rng = np.random.default_rng(1)
                 z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
                 # the batch evaluations the tuners run (`tune.evaluate`, `tune.gradients`)
-                f = run_module.compiled_batch_costs(obj, z, 1)[0]
-                g_rev = run_module.compiled_batch_gradients(obj, z, 1, "reverse")[0]
-                g_fwd = run_module.compiled_batch_gradients(obj, z, 1, "forward")[0]
+                f = batch_module.compiled_batch_costs(obj, z, 1)[0]
+                g_rev = batch_module.compiled_batch_gradients(obj, z, 1, "reverse")[0]
+                g_fwd = batch_module.compiled_batch_gradients(obj, z, 1, "forward")[0]
                 for fn in (f, g_rev, g_fwd):
                     jax.block_until_ready(fn(z))
                 t_f = min(timed(lambda: f(z))[0] for _ in range(3))

@@ -141,7 +141,7 @@ def auto_mode(dim):
 FORWARD_MAX_GAINS = 10
 
 
-_BATCH_COSTS: dict = {}
+_COMPILED_BATCHES: dict = {}  # signature -> compiled batch evaluation
 
 
 def _compile(lowered, objective):
@@ -164,36 +164,33 @@ def compiled_batch_gradients(objective, z, n_devices, mode):
 
 def _compiled_batch(objective, z, n_devices, grad_mode):
     signature = (_value_key(objective), z.shape, str(z.dtype), n_devices, grad_mode)
-    if signature in _BATCH_COSTS:
-        return _BATCH_COSTS[signature], 0.0
+    if signature in _COMPILED_BATCHES:
+        return _COMPILED_BATCHES[signature], 0.0
     t0 = time.perf_counter()
-    if grad_mode is None:
-        fun = lambda zz: _evaluate(objective, zz, n_devices)[0]  # noqa: E731
-    else:
-        fun = lambda zz: _evaluate(objective, zz, n_devices, grad_mode)  # noqa: E731
+
+    def fun(zz):
+        costs, grads = _evaluate(objective, zz, n_devices, grad_mode)
+        return costs if grad_mode is None else (costs, grads)
+
     compiled = _compile(jax.jit(fun).lower(z), objective)
-    _BATCH_COSTS[signature] = compiled
+    _COMPILED_BATCHES[signature] = compiled
     return compiled, time.perf_counter() - t0
 
 
-def _batch_costs(objective, z, n_devices):
-    return compiled_batch_costs(objective, z, n_devices)[0](z)
-
-
-def _check_batch(owner, objective, theta):
+def _search_batch(owner, objective, theta, devices):
+    """theta (N, d) checked and encoded to search coordinates, and the device count."""
     theta = jnp.asarray(theta)
     if theta.ndim != 2 or theta.shape[1] != objective.dim:
         raise ValueError(f"{owner}: parameter 'theta' must have shape (N, {objective.dim}), "
                          f"got {tuple(theta.shape)}")
-    return theta
+    return objective.encode(theta), len(jax.devices()) if devices is None else int(devices)
 
 
 def evaluate(objective, theta, devices: Optional[int] = None):
     """Costs of a batch of natural gain vectors theta (N, d) in one compiled, vmapped call,
     sharded over `devices` (default: all) like a tuner's population: a gain sweep."""
-    theta = _check_batch("tune.evaluate", objective, theta)
-    n_devices = len(jax.devices()) if devices is None else int(devices)
-    return _batch_costs(objective, objective.encode(theta), n_devices)
+    z, n_devices = _search_batch("tune.evaluate", objective, theta, devices)
+    return compiled_batch_costs(objective, z, n_devices)[0](z)
 
 
 def gradients(objective, theta, mode: str = "auto", devices: Optional[int] = None):
@@ -204,11 +201,9 @@ def gradients(objective, theta, mode: str = "auto", devices: Optional[int] = Non
     mode: "forward" (one tangent per gain), "reverse" (checkpointed adjoint), or "auto"
     (forward up to 10 gains, as `Gradient(mode="auto")`). Returns (costs (N,), grads (N, d)).
     """
-    theta = _check_batch("tune.gradients", objective, theta)
+    z, n_devices = _search_batch("tune.gradients", objective, theta, devices)
     check_choice("tune.gradients", "mode", mode, ("auto", "forward", "reverse"))
     mode = auto_mode(objective.dim) if mode == "auto" else mode
-    n_devices = len(jax.devices()) if devices is None else int(devices)
-    z = objective.encode(theta)
     return compiled_batch_gradients(objective, z, n_devices, mode)[0](z)
 
 
