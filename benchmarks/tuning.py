@@ -16,7 +16,8 @@ process so that every ratio compares runs on the same machine at the same moment
    float64 and float32, and the fraction of the machine's peak floating-point rate (FLOPs per
    call from XLA's cost analysis; the peak measured here with a large matmul).
 3. Gradients: time per value-and-gradient (reverse and forward mode) over time per rollout,
-   and best cost against wall time for `tune.Gradient` beside `tune.PSO` at the same budget.
+   and best cost against wall time for `tune.Gradient` beside `tune.PSO` at the same budget;
+   for one start also forward mode on all devices, the tangents split between them.
 
     python benchmarks/tuning.py [--host-devices 2] [--sizes 1,16,256,1024,4096,16384]
                                 [--sizes-long 256,4096]
@@ -247,19 +248,36 @@ def gradient_cost(args, save_every, batches=(1, 64)):
                 z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
                 # the batch evaluations the tuners run (`tune.evaluate`, `tune.gradients`)
                 f = batch_module.compiled_batch_costs(obj, z, 1)[0]
-                g_rev = batch_module.compiled_batch_gradients(obj, z, 1, "reverse")[0]
-                g_fwd = batch_module.compiled_batch_gradients(obj, z, 1, "forward")[0]
-                for fn in (f, g_rev, g_fwd):
+                calls = dict(rollout=f,
+                             reverse=batch_module.compiled_batch_gradients(obj, z, 1, "reverse")[0],
+                             forward=batch_module.compiled_batch_gradients(obj, z, 1, "forward")[0])
+                n_all = len(jax.devices())
+                if batch < n_all:
+                    # what `tune.gradients` does by default with fewer starts than devices: the
+                    # tangents split over all devices (one rollout cannot use a second core)
+                    calls["forward_all"] = batch_module.compiled_batch_gradients(
+                        obj, z, n_all, "forward")[0]
+                for fn in calls.values():
                     jax.block_until_ready(fn(z))
-                t_f = min(timed(lambda: f(z))[0] for _ in range(3))
-                t_r = min(timed(lambda: g_rev(z))[0] for _ in range(3))
-                t_w = min(timed(lambda: g_fwd(z))[0] for _ in range(3))
+                # interleaved rounds, the best of each: the machine's speed drifts within
+                # seconds, and a drift then touches the rollout and the gradients alike
+                best = {name: np.inf for name in calls}
+                for _ in range(5):
+                    for name, fn in calls.items():
+                        best[name] = min(best[name], timed(lambda: fn(z))[0])
+                t_f, t_r, t_w = best["rollout"], best["reverse"], best["forward"]
                 key = f"{law}_{len(params)}_gains" + ("" if batch == 1 else f"_batch{batch}")
                 out[key] = dict(batch=batch, rollout_s=t_f, reverse_grad_s=t_r,
                                 forward_grad_s=t_w, reverse_over_rollout=t_r / t_f,
                                 forward_over_rollout=t_w / t_f)
-                print(f"gradient {law} {len(params)} gains, batch {batch}: rollout "
-                      f"{t_f * 1e3:.1f} ms, reverse x{t_r / t_f:.1f}, forward x{t_w / t_f:.1f}")
+                line = (f"gradient {law} {len(params)} gains, batch {batch}: rollout "
+                        f"{t_f * 1e3:.1f} ms, reverse x{t_r / t_f:.1f}, forward x{t_w / t_f:.1f}")
+                if "forward_all" in best:
+                    t_a = best["forward_all"]
+                    out[key].update(forward_grad_all_devices_s=t_a, devices=n_all,
+                                    forward_all_devices_over_rollout=t_a / t_f)
+                    line += f", forward on {n_all} devices x{t_a / t_f:.1f}"
+                print(line)
     # pidsmcb's chattering boundary layer makes its ISTE rough at rounding level (forward
     # tangents of 1e255), so a gradient descent there follows rounding; computed-torque PID is
     # smooth, and shows what the gradient tuner does where gradients carry information

@@ -214,6 +214,18 @@ g1 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2, devices=1)
 g4 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2)
 np.testing.assert_allclose(g4.history["best"], g1.history["best"], rtol=1e-12)
 np.testing.assert_allclose(g4.best_theta, g1.best_theta, rtol=1e-12)
+# fewer starts than devices: forward mode splits the tangents over the devices (3 gains ->
+# 4 directions, one of them zero) and every device runs the starts' primal rollouts
+pid3 = tune.objective(jaxctrl.scenarios.make("two_link_ch3", t1=1.2), "pid", ["Kp", "Ki", "Kd"])
+theta = jnp.array([[400.0, 20.0, 50.0], [800.0, 40.0, 90.0]])
+for rows in (theta[:1], theta):
+    c4, d4 = tune.gradients(pid3, rows, mode="forward")
+    c1, d1 = tune.gradients(pid3, rows, mode="forward", devices=1)
+    cr, dr = tune.gradients(pid3, rows, mode="reverse", devices=1)
+    assert d4.shape == rows.shape and len(set(np.asarray(d4).ravel().tolist())) == d4.size, d4
+    np.testing.assert_allclose(c4, c1, rtol=1e-12)
+    np.testing.assert_allclose(d4, d1, rtol=1e-10)
+    np.testing.assert_allclose(d4, dr, rtol=1e-8)
 print("OK", four.best_cost)
 """
 

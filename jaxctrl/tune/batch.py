@@ -2,7 +2,8 @@
 
 `evaluate(objective, theta)` and `gradients(objective, theta)` run what one iteration of a
 tuner runs: every row a rollout, vmapped, and over several devices each device its own rows
-(`jax.shard_map`); a large plain evaluation runs each device's rows in chunks of
+(`jax.shard_map`; forward-mode gradients of fewer rows than devices split the tangents
+instead); a large plain evaluation runs each device's rows in chunks of
 `_CHUNK_ROWS`. `run` builds its loop on `_evaluate`; the compiled batch functions are
 cached per objective, batch shape, device count and mode.
 """
@@ -75,22 +76,53 @@ def _chunked_values(f):
     return values
 
 
-def _forward_values_and_gradients(f):
-    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate.
+def _tangents(f, zs, directions):
+    """(f(zs) (P,), the directional derivatives (k, P)) along directions (k, P, d).
 
-    The tangent axis is the outermost batch axis, (d, P, ...) arrays beside the primal
+    The tangent axis is the outermost batch axis, (k, P, ...) arrays beside the primal
     (P, ...) ones, so each primal value broadcasts along the major axis and the tangent loops
-    run over contiguous rows. With the tangent axis inside the row axis, (P, d, ...), every
+    run over contiguous rows. With the tangent axis inside the row axis, (P, k, ...), every
     broadcast strides: measured on pidsmcb (5 s), 64 rows took 13.5 -> 6.6 rollouts per
     value-and-gradient for 5 gains and 24.6 -> 11.1 for 10 (same values; 1 row unchanged).
     """
+    per_row = jax.vmap(f)
+    return jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)), out_axes=(None, 0))(directions)
+
+
+def _basis(zs, k=None):
+    """The d coordinate directions of every row, (k, P, d), zero directions padding to k."""
+    d = zs.shape[1]
+    eye = jnp.eye(k or d, d, dtype=zs.dtype)
+    return jnp.broadcast_to(eye[:, None, :], (k or d,) + zs.shape)
+
+
+def _forward_values_and_gradients(f):
+    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate."""
+    def values_and_gradients(zs):
+        values, tangents = _tangents(f, zs, _basis(zs))
+        return values, tangents.T
+
+    return values_and_gradients
+
+
+def _forward_split_over_tangents(f, mesh):
+    """Like `_forward_values_and_gradients`, with the tangents split over the mesh's devices
+    and every device running the (few) rows' primal rollouts: for fewer rows than devices,
+    where splitting the rows would leave devices idle."""
+    n_devices = mesh.devices.size
+
+    def local(zs, directions):
+        return _tangents(f, zs, directions)
+
+    # check_vma=False: as in `_evaluate`; the primal values are computed alike on every device
+    split = jax.shard_map(local, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec("population")),
+                          out_specs=(PartitionSpec(), PartitionSpec("population")),
+                          check_vma=False)
+
     def values_and_gradients(zs):
         d = zs.shape[1]
-        basis = jnp.broadcast_to(jnp.eye(d, dtype=zs.dtype)[:, None, :], (d,) + zs.shape)
-        per_row = jax.vmap(f)
-        values, tangents = jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)),
-                                    out_axes=(None, 0))(basis)
-        return values, tangents.T
+        values, tangents = split(zs, _basis(zs, d + (-d) % n_devices))
+        return values, tangents[:d].T
 
     return values_and_gradients
 
@@ -101,8 +133,14 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
     Over several devices, each evaluates its own slice of the population (`jax.shard_map`):
     the rollouts never communicate, and a manual region spares XLA's sharding propagation
     the whole rollout (measured: 1.0 s of a 3.3 s compile of a PSO loop with 2 devices).
+    Forward-mode gradients of fewer rows than devices split the tangents instead
+    (`_forward_split_over_tangents`): one start, 10 gains on pidsmcb (5 s, 2 devices) took
+    4.0 rollouts per value-and-gradient against 5.4 on one device.
     """
     population = z.shape[0]
+    if grad_mode == "forward" and 1 < n_devices and population < n_devices:
+        return _forward_split_over_tangents(_forward_cost(objective),
+                                            _mesh(n_devices))(z)
     pad = _padded_rows(population, n_devices, grad_mode is None) - population
     if pad:
         z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
@@ -110,22 +148,31 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
     if grad_mode is None:
         local = _chunked_values(f)
     elif grad_mode == "forward":
-        if isinstance(objective, Objective):  # diffrax's stage loop in its jvp-able form
-            f = dataclasses.replace(objective, autodiff="forward").search_cost
-        local = _forward_values_and_gradients(f)
+        local = _forward_values_and_gradients(_forward_cost(objective))
     else:
         local = jax.vmap(jax.value_and_grad(f))
     if n_devices > 1:
-        mesh = Mesh(np.array(jax.devices()[:n_devices]), ("population",))
         rows = PartitionSpec("population")
         n_out = 1 if grad_mode is None else 2
         # check_vma=False: a rollout's initial state is the same on every device and its
         # carry becomes device-varying in the loop, which the check would reject
-        local = jax.shard_map(local, mesh=mesh, in_specs=rows, out_specs=(rows,) * n_out,
+        local = jax.shard_map(local, mesh=_mesh(n_devices), in_specs=rows,
+                              out_specs=(rows,) * n_out,
                               check_vma=False)
     out = local(z)
     costs = out[0][:population]
     return costs, (None if grad_mode is None else out[1][:population])
+
+
+def _mesh(n_devices):
+    return Mesh(np.array(jax.devices()[:n_devices]), ("population",))
+
+
+def _forward_cost(objective):
+    """The objective's search cost with diffrax's stage loop in its jvp-able form."""
+    if isinstance(objective, Objective):
+        return dataclasses.replace(objective, autodiff="forward").search_cost
+    return objective.search_cost
 
 
 def auto_mode(dim):
