@@ -8,7 +8,8 @@ with respect to the gains: reverse mode (`mode="reverse"`, memory bounded by che
 every saved sample) or forward mode (`mode="forward"`, one tangent per gain; cheaper for up to
 about ten gains); `mode="auto"` (default) takes forward mode up to 10 gains and reverse mode
 above (measured on pidsmcb, 5 s, 4 starts: a value-and-gradient costs 6.0 rollouts forward vs
-18.4 reverse for 5 gains, 8.8 vs 18.9 for 10; `tune.batch.FORWARD_MAX_GAINS`). `n_starts`
+18.4 reverse for 5 gains, 8.8 vs 18.9 for 10; `tune.batch.FORWARD_MAX_GAINS`); with fewer
+starts than devices, forward mode splits the tangents over the devices. `n_starts`
 descents run side by side (vmapped multi-start), the first from the current gains, the rest
 uniform in the box. A start whose cost is +inf (the rollout
 diverged) or whose gradient is not finite steps back halfway towards its own best point and
