@@ -58,6 +58,14 @@ def test_batch_gradients_forward_and_reverse_agree_row_by_row(pid_objective):
     # dJ/dz = theta dJ/dtheta (log coordinates), against the objective's own gradient
     for theta, row in zip(thetas, forward):
         np.testing.assert_allclose(row, theta * jax.grad(pid_objective)(theta), rtol=1e-8)
+    # a batch of one runs unbatched (`tune.batch._per_row`): the batch's own costs and gradients
+    one = thetas[1:2]
+    costs_1, forward_1 = tune.gradients(pid_objective, one, mode="forward", devices=1)
+    _, reverse_1 = tune.gradients(pid_objective, one, mode="reverse", devices=1)
+    np.testing.assert_allclose(tune.evaluate(pid_objective, one, devices=1), costs[1:2], rtol=1e-12)
+    np.testing.assert_allclose(costs_1, costs[1:2], rtol=1e-12)
+    np.testing.assert_allclose(forward_1, forward[1:2], rtol=1e-9)
+    np.testing.assert_allclose(reverse_1, forward[1:2], rtol=1e-8)
     with pytest.raises(ValueError, match="parameter 'mode'"):
         tune.gradients(pid_objective, thetas, mode="sideways")
     from jaxctrl.tune.batch import auto_mode

@@ -63,9 +63,24 @@ def _padded_rows(population, n_devices, evaluation_only):
     return rows * n_devices
 
 
+def _per_row(f):
+    """f mapped over the rows of its argument: vmapped, or for a single row called on it
+    directly. A batch of one keeps a unit axis in every array of the rollout, and XLA's loops
+    over those shapes cost more: one pidsmcb rollout (5 s) took 8.6 ms unbatched against
+    9.3-9.6 ms vmapped over one row, and its 10-gain forward-mode gradient ~8 % less."""
+    batched = jax.vmap(f)
+
+    def mapped(zs):
+        if zs.shape[0] != 1:
+            return batched(zs)
+        return jax.tree_util.tree_map(lambda x: x[None], f(zs[0]))
+
+    return mapped
+
+
 def _chunked_values(f):
     """zs (R, d) -> f per row, in `_chunk_shape(R)` chunks evaluated one after another."""
-    per_row = jax.vmap(f)
+    per_row = _per_row(f)
 
     def values(zs):
         chunks, size = _chunk_shape(zs.shape[0])
@@ -85,7 +100,7 @@ def _tangents(f, zs, directions):
     broadcast strides: measured on pidsmcb (5 s), 64 rows took 13.5 -> 6.6 rollouts per
     value-and-gradient for 5 gains and 24.6 -> 11.1 for 10 (same values; 1 row unchanged).
     """
-    per_row = jax.vmap(f)
+    per_row = _per_row(f)
     return jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)), out_axes=(None, 0))(directions)
 
 
@@ -150,7 +165,7 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
     elif grad_mode == "forward":
         local = _forward_values_and_gradients(_forward_cost(objective))
     else:
-        local = jax.vmap(jax.value_and_grad(f))
+        local = _per_row(jax.value_and_grad(f))
     if n_devices > 1:
         rows = PartitionSpec("population")
         n_out = 1 if grad_mode is None else 2
