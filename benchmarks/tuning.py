@@ -247,8 +247,7 @@ def gradient_cost(args, save_every, batches=(1, 64)):
                 rng = np.random.default_rng(1)
                 z = obj.z0 + 0.1 * rng.standard_normal((batch, obj.dim))
                 # the batch evaluations the tuners run (`tune.evaluate`, `tune.gradients`)
-                f = batch_module.compiled_batch_costs(obj, z, 1)[0]
-                calls = dict(rollout=f,
+                calls = dict(rollout=batch_module.compiled_batch_costs(obj, z, 1)[0],
                              reverse=batch_module.compiled_batch_gradients(obj, z, 1, "reverse")[0],
                              forward=batch_module.compiled_batch_gradients(obj, z, 1, "forward")[0])
                 n_all = len(jax.devices())

@@ -104,39 +104,31 @@ def _tangents(f, zs, directions):
     return jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)), out_axes=(None, 0))(directions)
 
 
-def _basis(zs, k=None):
+def _basis(zs, k):
     """The d coordinate directions of every row, (k, P, d), zero directions padding to k."""
-    d = zs.shape[1]
-    eye = jnp.eye(k or d, d, dtype=zs.dtype)
-    return jnp.broadcast_to(eye[:, None, :], (k or d,) + zs.shape)
+    eye = jnp.eye(k, zs.shape[1], dtype=zs.dtype)
+    return jnp.broadcast_to(eye[:, None, :], (k,) + zs.shape)
 
 
-def _forward_values_and_gradients(f):
-    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate."""
-    def values_and_gradients(zs):
-        values, tangents = _tangents(f, zs, _basis(zs))
-        return values, tangents.T
+def _forward_values_and_gradients(f, mesh=None):
+    """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate.
 
-    return values_and_gradients
-
-
-def _forward_split_over_tangents(f, mesh):
-    """Like `_forward_values_and_gradients`, with the tangents split over the mesh's devices
-    and every device running the (few) rows' primal rollouts: for fewer rows than devices,
-    where splitting the rows would leave devices idle."""
-    n_devices = mesh.devices.size
-
-    def local(zs, directions):
-        return _tangents(f, zs, directions)
-
-    # check_vma=False: as in `_evaluate`; the primal values are computed alike on every device
-    split = jax.shard_map(local, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec("population")),
-                          out_specs=(PartitionSpec(), PartitionSpec("population")),
-                          check_vma=False)
+    With a mesh, the tangents are split over its devices and every device runs the (few) rows'
+    primal rollouts: for fewer rows than devices, where splitting the rows would leave devices
+    idle. The coordinates are padded with zero directions to a multiple of the device count.
+    """
+    tangents_along = lambda zs, directions: _tangents(f, zs, directions)  # noqa: E731
+    n_devices = 1
+    if mesh is not None:
+        n_devices = mesh.devices.size
+        # check_vma=False: as in `_evaluate`; the primal values are computed alike everywhere
+        tangents_along = jax.shard_map(
+            tangents_along, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec("population")),
+            out_specs=(PartitionSpec(), PartitionSpec("population")), check_vma=False)
 
     def values_and_gradients(zs):
         d = zs.shape[1]
-        values, tangents = split(zs, _basis(zs, d + (-d) % n_devices))
+        values, tangents = tangents_along(zs, _basis(zs, d + (-d) % n_devices))
         return values, tangents[:d].T
 
     return values_and_gradients
@@ -149,13 +141,12 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
     the rollouts never communicate, and a manual region spares XLA's sharding propagation
     the whole rollout (measured: 1.0 s of a 3.3 s compile of a PSO loop with 2 devices).
     Forward-mode gradients of fewer rows than devices split the tangents instead
-    (`_forward_split_over_tangents`): one start, 10 gains on pidsmcb (5 s, 2 devices) took
+    (`_forward_values_and_gradients` with a mesh): one start, 10 gains on pidsmcb (5 s, 2 devices) took
     4.0 rollouts per value-and-gradient against 5.4 on one device.
     """
     population = z.shape[0]
     if grad_mode == "forward" and 1 < n_devices and population < n_devices:
-        return _forward_split_over_tangents(_forward_cost(objective),
-                                            _mesh(n_devices))(z)
+        return _forward_values_and_gradients(_forward_cost(objective), _mesh(n_devices))(z)
     pad = _padded_rows(population, n_devices, grad_mode is None) - population
     if pad:
         z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
