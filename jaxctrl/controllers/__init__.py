@@ -3,7 +3,7 @@
 Gains are per joint (a scalar broadcasts). Defaults depend on the plant: the thesis's gains
 where the thesis tuned that controller for that plant, documented generic defaults elsewhere
 (`jaxctrl.controllers._catalogue`). `gain_names(name)` lists the tunable gains,
-`defaults(name, plant)` the values `make` would use.
+`defaults(name, plant)` the values `make` would use, `nonnegative_gains(name)` those that may be 0.
 """
 
 from __future__ import annotations
@@ -56,6 +56,12 @@ def gain_names(name: str) -> tuple[str, ...]:
     """The tunable gains of controller `name`."""
     _check_name(name)
     return CATALOGUE[name].gains
+
+
+def nonnegative_gains(name: str) -> tuple[str, ...]:
+    """The gains of controller `name` that may be 0 (the others must be > 0)."""
+    _check_name(name)
+    return CATALOGUE[name].nonnegative
 
 
 def defaults(name: str, plant: AbstractPlant) -> dict:

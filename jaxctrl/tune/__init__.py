@@ -6,6 +6,13 @@
     >>> res.best_params                                              # doctest: +SKIP
     {'Kp': ..., 'Kd': ...}
 
+Any controller Module can be tuned, registered or your own, by name or by selector:
+
+    >>> mine = MyController(model=scn.plant.nominal_model, kp=..., K=...)  # doctest: +SKIP
+    >>> obj = jaxctrl.tune.objective(scn, mine, {"kp": lambda c: c.kp, "K": lambda c: c.K})
+    >>> res = jaxctrl.tune.run(jaxctrl.tune.Gradient(), obj, jax.random.key(0), 50)  # doctest: +SKIP
+    >>> res.best_params["K"]                                         # doctest: +SKIP
+
 Tuners: `PSO` (2.6)-(2.7), `GA` (2.2.3, real or binary coded), `NelderMead` (fminsearch,
 multi-start), `Gradient` (optax through the solver), `Evosax` (any evosax strategy).
 """

@@ -24,7 +24,6 @@ from .. import fast_paths as _fast_paths
 from .. import metrics as _metrics
 from .._custom_types import Array
 from .._validation import check_choice, check_unknown
-from ..controllers._catalogue import CATALOGUE
 from ..disturbances import StepDisturbance, perturb_parameters
 from ..scenarios import Scenario
 from ..simulate import simulate
@@ -37,24 +36,23 @@ _OPTIONS = ("gains", "controller_options", "uncertainty", "n_uncertain", "distur
 
 
 class Objective(eqx.Module):
-    """J(theta) for natural gain values theta (d,), in the order of `params`.
+    """J(theta) for natural values theta (d,) of the tuned parameters, in the order of `params`.
 
     Also `search_cost(z)`, the same cost at search coordinates z (log for positive gains),
     `decode`/`encode` between the two, `search_lo`/`search_hi`/`z0` (the box and the start,
-    the controller's current gains clipped into the bounds), `controller_for(theta)`.
+    the controller's current values clipped into the bounds), `controller_for(theta)` (the
+    controller with theta written into it by `eqx.tree_at`).
     """
 
     scenarios: Scenario  # stacked along a leading axis of length n_scenarios
-    plant: object  # the nominal plant: the controller's model
-    gains: dict  # every gain of the controller, per joint; theta overrides the tuned ones
+    controller: _controllers.AbstractController  # the untuned controller; theta overrides parts
     lo: Array
     hi: Array
-    controller: str = eqx.field(static=True)
-    addresses: tuple = eqx.field(static=True)
+    label: str = eqx.field(static=True)  # the registered name, or the controller's class
+    parameters: tuple = eqx.field(static=True)  # of _space.Parameter
     log_mask: tuple = eqx.field(static=True)
     cost: Union[str, Callable] = eqx.field(static=True)
     aggregate: str = eqx.field(static=True)
-    controller_options: tuple = eqx.field(static=True)
     solver: str = eqx.field(static=True)
     save_every: int = eqx.field(static=True)
     n_scenarios: int = eqx.field(static=True)
@@ -64,7 +62,7 @@ class Objective(eqx.Module):
 
     @property
     def params(self) -> tuple[str, ...]:
-        return tuple(a.name for a in self.addresses)
+        return _space.names(self.parameters)
 
     @property
     def bounds(self) -> tuple[Array, Array]:
@@ -72,7 +70,7 @@ class Objective(eqx.Module):
 
     @property
     def dim(self) -> int:
-        return len(self.addresses)
+        return sum(p.size for p in self.parameters)
 
     def encode(self, theta):
         return _space.encode(theta, jnp.asarray(self.log_mask))
@@ -90,17 +88,15 @@ class Objective(eqx.Module):
 
     @property
     def z0(self):
-        theta0 = jnp.asarray(_space.starting_values(self.addresses, self.gains))
+        theta0 = jnp.asarray(_space.starting_values(self.parameters, self.controller))
         return self.encode(jnp.clip(theta0, self.lo, self.hi))
 
     def named(self, theta) -> dict:
-        """{param: float} of a concrete theta."""
-        return {n: float(v) for n, v in zip(self.params, np.asarray(theta))}
+        """{param: float} of a concrete theta (a nested list for a parameter with a shape)."""
+        return _space.named(self.parameters, theta)
 
     def controller_for(self, theta):
-        gains = _space.apply(self.addresses, self.gains, jnp.asarray(theta))
-        return _controllers.make(self.controller, self.plant, **gains,
-                                 **dict(self.controller_options))
+        return _space.apply(self.parameters, self.controller, theta)
 
     def _one(self, scenario, controller):
         traj = simulate(scenario, controller, solver=self.solver, save_every=self.save_every,
@@ -130,7 +126,7 @@ class Objective(eqx.Module):
 
     def describe(self) -> str:
         """A string identifying the problem (checkpoints refuse another problem's state)."""
-        return repr((self.controller, self.params, np.asarray(self.lo).tolist(),
+        return repr((self.label, self.params, np.asarray(self.lo).tolist(),
                      np.asarray(self.hi).tolist(), repr(self.cost), self.aggregate,
                      self.n_scenarios, self.scenarios.name, self.scenarios.t1,
                      self.scenarios.dt))
@@ -175,7 +171,9 @@ class FunctionObjective(eqx.Module):
     decode = Objective.decode
     search_lo = Objective.search_lo
     search_hi = Objective.search_hi
-    named = Objective.named
+
+    def named(self, theta) -> dict:
+        return {n: float(v) for n, v in zip(self.params, np.asarray(theta))}
 
     @property
     def z0(self):
@@ -225,22 +223,62 @@ def _robust_batch(scenario: Scenario, uncertainty, n_uncertain, levels, seed) ->
     return out
 
 
-def objective(scenario: Scenario, controller: str, params, cost="iste", bounds=None,
-              **options) -> Objective:
-    """A pure J(theta) (natural gains, order of `params`) of `controller` on `scenario`.
+def _controller(owner, scenario, controller, options):
+    """(controller Module, label, valid string names or None, {gain: floor}) from `controller`."""
+    if isinstance(controller, str):
+        if controller not in _controllers.names():
+            raise ValueError(f"{owner}: unknown controller {controller!r}; valid controllers are "
+                             f"{_controllers.names()}")
+        controller_options = dict(options.get("controller_options", {}) or {})
+        fixed = dict(options.get("gains", {}) or {})
+        # built once with concrete values: every gain/option error is raised here
+        module = _controllers.make(controller, scenario.plant, **fixed, **controller_options)
+        nonnegative = _controllers.nonnegative_gains(controller)
+        floors = {g: ">= 0" if g in nonnegative else "> 0" for g in _controllers.gain_names(controller)}
+        return module, controller, _controllers.gain_names(controller), floors
+    if isinstance(controller, _controllers.AbstractController):
+        for option in ("gains", "controller_options"):
+            if options.get(option):
+                raise ValueError(f"{owner}: parameter {option!r} applies to a registered controller "
+                                 "name; set it on the controller instance instead")
+        n = getattr(getattr(controller, "model", None), "n_dof", scenario.n_dof)
+        if n != scenario.n_dof:
+            raise ValueError(f"{owner}: the controller's model has {n} joints, scenario "
+                             f"{scenario.name!r} has {scenario.n_dof}")
+        return controller, type(controller).__qualname__, None, {}
+    raise ValueError(f"{owner}: parameter 'controller' must be a registered controller name "
+                     f"({_controllers.names()}) or an AbstractController instance, got "
+                     f"{type(controller).__name__}")
 
-    params: gain names of the controller (`"Kp"` shared by all joints, `"Kp[0]"` one joint).
+
+def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
+              **options) -> Objective:
+    """A pure J(theta) (natural values, order of `params`) of `controller` on `scenario`.
+
+    controller: a registered name (built with `controllers.make` on the scenario's plant, once)
+        or any `AbstractController` instance, registered or user-written.
+    params: names or selectors of what is tuned (`jaxctrl.tune._space`):
+        - names: `"Kp"` (a gain shared by all joints), `"Kp[0]"` (one joint's element); for a
+          registered controller its gains, for an instance any float array field whose name
+          is unique outside the plant model;
+        - a mapping {name: selector}, a selector being a function from the controller to an
+          array leaf or an indexed part of one (`lambda c: c.surface.Kp`, `lambda c: c.K_w[1]`)
+          or to a sub-tree of array leaves (`lambda c: c.network`); every selected element is
+          tuned on its own and `best_params[name]` has the leaf's shape.
+        Either is resolved here, once, to leaf positions written with `eqx.tree_at`: nothing
+        is rebuilt per evaluation.
     cost: "iate", "ise", "iste", "ist2e" (2.5), "iae", or a function Trajectory -> scalar.
-    bounds: None ([theta0/10, 10 theta0] around the starting gains), {name: (lo, hi)}, or a
-        sequence of (lo, hi) in the order of `params`.
-    options: `gains` (the untuned gains; default the controller's defaults on this plant),
-        `controller_options` (e.g. {"switching": "tanh"}), `uncertainty` (relative, e.g. 0.1)
-        with `n_uncertain` samples (default 8) drawn with `seed`, `disturbance_levels` (step
-        levels in %), `aggregate` ("mean" or "max"), `save_every` (samples of the cost integral,
-        default 10), `solver` (default "rk4"), `dtype` (e.g. jnp.float32), `autodiff`
-        ("reverse", or "forward" for jax.jvp; the forward-mode Gradient tuner sets it itself),
-        `fast_paths` ("auto", True, False or a `jaxctrl.fast_paths.FastPaths`: the rollouts'
-        and the batch evaluation's fast paths).
+    bounds: None ([theta0/10, 10 theta0] around the starting values; see
+        `_space.parse_bounds` for zeros and signed leaves), {name: (lo, hi)}, or a sequence of
+        (lo, hi) in the order of `params`; lo, hi scalars or arrays of the parameter's shape.
+    options: `gains` and `controller_options` (e.g. {"switching": "tanh"}) of a registered
+        controller (the untuned gains; default its defaults on this plant), `uncertainty`
+        (relative, e.g. 0.1) with `n_uncertain` samples (default 8) drawn with `seed`,
+        `disturbance_levels` (step levels in %), `aggregate` ("mean" or "max"), `save_every`
+        (samples of the cost integral, default 10), `solver` (default "rk4"), `dtype` (e.g.
+        jnp.float32), `autodiff` ("reverse", or "forward" for jax.jvp; the forward-mode
+        Gradient tuner sets it itself), `fast_paths` ("auto", True, False or a
+        `jaxctrl.fast_paths.FastPaths`: the rollouts' and the batch evaluation's fast paths).
 
     Everything is validated here, before any compilation.
     """
@@ -248,10 +286,8 @@ def objective(scenario: Scenario, controller: str, params, cost="iste", bounds=N
     if not isinstance(scenario, Scenario):
         raise ValueError(f"{owner}: parameter 'scenario' must be a jaxctrl Scenario, got "
                          f"{type(scenario).__name__}")
-    if controller not in CATALOGUE:
-        raise ValueError(f"{owner}: unknown controller {controller!r}; valid controllers are "
-                         f"{_controllers.names()}")
     check_unknown(owner, options, _OPTIONS)
+    module, label, valid, floors = _controller(owner, scenario, controller, options)
     if not callable(cost):
         check_choice(owner, "cost", cost, COSTS)
     aggregate = options.get("aggregate", "mean")
@@ -262,28 +298,18 @@ def objective(scenario: Scenario, controller: str, params, cost="iste", bounds=N
     if not isinstance(save_every, int) or save_every < 1 or scenario.n_steps % save_every:
         raise ValueError(f"{owner}: parameter 'save_every' must be an integer >= 1 dividing the "
                          f"number of steps ({scenario.n_steps}), got {save_every!r}")
-    controller_options = dict(options.get("controller_options", {}) or {})
-    fixed = dict(options.get("gains", {}) or {})
-    spec = CATALOGUE[controller]
-    # build once with concrete values: every gain/option error is raised here
-    base = _controllers.make(controller, scenario.plant, **fixed, **controller_options)
-    del base
-    n = scenario.n_dof
-    gains = {g: _controllers.per_joint(owner, g, v, n)
-             for g, v in {**spec.defaults_for(scenario.plant), **fixed}.items() if g in spec.gains}
-    addresses = _space.parse_params(controller, params, n)
-    theta0 = _space.starting_values(addresses, gains)
-    lo, hi = _space.parse_bounds(controller, addresses, bounds, theta0, spec.nonnegative)
+    parameters = _space.parse_params(f"{owner}: controller {label!r}", module, params, valid)
+    theta0 = _space.starting_values(parameters, module)
+    lo, hi = _space.parse_bounds(f"{owner}: controller {label!r}", parameters, bounds, theta0,
+                                 floors)
     batch = _robust_batch(scenario, options.get("uncertainty", 0.0),
                           options.get("n_uncertain", 8), options.get("disturbance_levels"),
                           options.get("seed", 0))
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *batch)
     return Objective(
-        scenarios=stacked, plant=scenario.plant, gains=gains, lo=jnp.asarray(lo),
-        hi=jnp.asarray(hi), controller=controller, addresses=addresses,
-        log_mask=tuple(bool(x > 0) for x in lo), cost=cost, aggregate=aggregate,
-        controller_options=tuple(sorted(controller_options.items())),
-        solver=options.get("solver", "rk4"), save_every=save_every, n_scenarios=len(batch),
-        dtype=options.get("dtype"), autodiff=autodiff,
+        scenarios=stacked, controller=module, lo=jnp.asarray(lo), hi=jnp.asarray(hi),
+        label=label, parameters=parameters, log_mask=tuple(bool(x > 0) for x in lo), cost=cost,
+        aggregate=aggregate, solver=options.get("solver", "rk4"), save_every=save_every,
+        n_scenarios=len(batch), dtype=options.get("dtype"), autodiff=autodiff,
         fast_paths=_fast_paths.resolve(options.get("fast_paths", "auto")),
     )
