@@ -21,3 +21,6 @@ from .simulate import simulate as simulate
 
 __version__ = "0.1.0"
 from . import tune as tune  # noqa: E402  (after simulate, which it uses)
+from . import networks as networks  # noqa: E402
+from . import schedule as schedule  # noqa: E402  (after tune, which it uses)
+from . import stats as stats  # noqa: E402

@@ -135,8 +135,11 @@ def _build_parser():
     from .cli_tune import add_parser as add_tune_parser
     from .cli_tune import add_study_parser
 
+    from .cli_schedule import add_parser as add_schedule_parser
+
     add_tune_parser(sub, _UsageError)
     add_study_parser(sub)
+    add_schedule_parser(sub)
     return parser
 
 
@@ -280,6 +283,10 @@ def main(argv=None) -> int:
             from .cli_tune import cmd_tune
 
             return cmd_tune(args, _UsageError)
+        if args.command == "schedule":
+            from .cli_schedule import cmd_schedule
+
+            return cmd_schedule(args, _UsageError)
         if args.command == "study":
             from .cli_tune import cmd_study
 

@@ -23,6 +23,7 @@ from .smc import SlidingModeController as SlidingModeController
 from .neural import NeuralSlidingModeController as NeuralSlidingModeController
 from .observer import NNAO as NNAO
 from .observer import Observed as Observed
+from .scheduled import Scheduled as Scheduled
 from . import surfaces as surfaces
 from .powers import sig_power as sig_power
 from .switching import switch as switch

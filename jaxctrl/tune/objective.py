@@ -88,7 +88,7 @@ class Objective(eqx.Module):
 
     @property
     def z0(self):
-        theta0 = jnp.asarray(_space.starting_values(self.parameters, self.controller))
+        theta0 = _space.starting_values(self.parameters, self.controller, xp=jnp)
         return self.encode(jnp.clip(theta0, self.lo, self.hi))
 
     def named(self, theta) -> dict:

@@ -1,0 +1,129 @@
+"""From a data set to scheduled controllers: training (Tables 2.6.1, 3.3.1), the test-level
+comparison (Tables 3.4.6, 3.5.5) and its ANOVA (Fig 3.15).
+
+- `train_anfis(ds, mf, ...)`: one ANFIS per gain (MATLAB's anfis is single-output), input the
+  level, on the training rows; `train_mlp(ds, ...)`: one `fitnet`-style MLP for all the gains.
+- `scheduled(ds, models, scenario)`: the data set's controller (its fixed gains) as a
+  `controllers.Scheduled` of the trained models.
+- `cost_at(controller, scenario, level, ds)`: J of a fresh rollout at one level, with the data
+  set's cost and options (the same cost PSO minimised).
+- `compare(ds, scheduled_by_name, scenario)`: per test level the PSO gains and J beside each
+  scheduled controller's gains and J.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import controllers as _controllers
+from .. import networks as _networks
+from .. import scenarios as _scenarios
+from .. import tune as _tune
+from .dataset import Dataset
+
+_OBJECTIVE_OPTIONS = ("uncertainty", "n_uncertain", "save_every", "solver", "seed", "aggregate")
+
+
+def scenario_of(ds: Dataset):
+    """The data set's scenario, rebuilt from its provenance."""
+    p = ds.provenance
+    return _scenarios.make(p["scenario"], t1=p["t1"], dt=p["dt"])
+
+
+def train_anfis(ds: Dataset, mf: str = "gauss2mf", n_mfs: int = 10, epochs: int = 300, key=None):
+    """({gain: ANFIS}, {gain: training RMSE}) on the training rows of `ds`."""
+    train = ds.train
+    x = train.levels[:, None]
+    models, rmse = {}, {}
+    for j, gain in enumerate(ds.params):
+        model, history = _networks.fit_anfis(x, train.gains[:, j], mf=mf, n_mfs=n_mfs,
+                                             epochs=epochs, key=key)
+        models[gain], rmse[gain] = model, float(history.train_rmse.min())
+    return models, rmse
+
+
+def train_mlp(ds: Dataset, hidden: int = 10, key=None, n_inits: int = 4, max_epochs: int = 1000):
+    """(MLP level -> all gains, {gain: training RMSE}) on the training rows of `ds`."""
+    train = ds.train
+    model, _ = _networks.fit_mlp(train.levels, train.gains, hidden=hidden, key=key,
+                                 n_inits=n_inits, max_epochs=max_epochs)
+    predicted = np.asarray(jax.vmap(model)(jnp.asarray(train.levels)))
+    rmse = {g: float(np.sqrt(np.mean((predicted[:, j] - train.gains[:, j]) ** 2)))
+            for j, g in enumerate(ds.params)}
+    return model, rmse
+
+
+def base_controller(ds: Dataset, scenario=None):
+    """The data set's controller with its fixed gains (the tuned ones at their defaults)."""
+    scenario = scenario_of(ds) if scenario is None else scenario
+    fixed = {g: np.asarray(v) for g, v in ds.provenance["fixed_gains"].items()}
+    return _controllers.make(ds.provenance["controller"], scenario.plant, **fixed)
+
+
+def scheduled(ds: Dataset, models, scenario=None, level: float = 0.0):
+    """`controllers.Scheduled` of the data set's controller: models {gain: model} (one per
+    gain) or one model returning every gain."""
+    base = base_controller(ds, scenario)
+    if isinstance(models, dict):
+        models = tuple(models[g] for g in ds.params)
+    return _controllers.Scheduled(base, models, ds.params, level=level)
+
+
+def _options(ds: Dataset) -> dict:
+    saved = ds.provenance.get("options", {})
+    return {k: saved[k] for k in _OBJECTIVE_OPTIONS if k in saved}
+
+
+def cost_at(controller, scenario, level: float, ds: Dataset) -> float:
+    """J of `controller` on `scenario` at disturbance `level`, with the data set's cost and
+    options (the cost its PSO rows minimised)."""
+    obj = _tune.objective(scenario, controller, {"unused": _first_leaf(controller)},
+                          cost=ds.provenance.get("cost", "iste"), disturbance_levels=[float(level)],
+                          bounds={"unused": (-1e300, 1e300)}, **_options(ds))
+    return float(obj(obj.decode(obj.z0)))
+
+
+def _first_leaf(controller):
+    """A selector of the controller's level (Scheduled) or of any one float leaf: the cost is
+    evaluated at the controller's own values, the parameter only gives the objective a shape."""
+    if isinstance(controller, _controllers.Scheduled):
+        return lambda c: c.level
+    return lambda c: jax.tree_util.tree_leaves(c)[0]
+
+
+def compare(ds: Dataset, controllers: dict, scenario=None) -> list[dict]:
+    """Rows per test level: level, the PSO gains and J, and per scheduled controller (name ->
+    `Scheduled`) its gains at the level and J of a fresh rollout."""
+    scenario = scenario_of(ds) if scenario is None else scenario
+    held = ds.held_out
+    rows = []
+    for i, level in enumerate(held.levels):
+        row = dict(level=float(level), pso=dict(zip(ds.params, held.gains[i].tolist())),
+                   J_pso=float(held.cost[i]))
+        for name, ctrl in controllers.items():
+            at = ctrl.at_level(level)
+            row[name] = dict(zip(ds.params, np.asarray(at.scheduled_gains()).tolist()))
+            row[f"J_{name}"] = cost_at(at, scenario, level, ds)
+        rows.append(row)
+    return rows
+
+
+def anova_groups(rows: list[dict], names) -> dict:
+    """{group: the J values over the test levels} for `anova1` (PSO and each scheduled law)."""
+    groups = {"PSO": [r["J_pso"] for r in rows]}
+    for n in names:
+        groups[n] = [r[f"J_{n}"] for r in rows]
+    return groups
+
+
+def predicted(models, levels, params) -> Optional[np.ndarray]:
+    """(L, d) gains the models give at `levels`."""
+    levels = jnp.asarray(levels, dtype=float)
+    if isinstance(models, dict):
+        return np.stack([np.asarray(jax.vmap(lambda l, m=models[g]: m(jnp.atleast_1d(l)))(levels))
+                         for g in params], axis=1)
+    return np.asarray(jax.vmap(models)(levels))
