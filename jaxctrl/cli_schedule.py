@@ -41,6 +41,9 @@ def add_parser(sub):
                    help=f"ANFIS membership function: one of {', '.join(MEMBERSHIP_FUNCTIONS)} or all")
     p.add_argument("--n-mfs", type=int, default=10, metavar="M", help="MFs per input (default 10)")
     p.add_argument("--epochs", type=int, default=300, metavar="E", help="ANFIS epochs (default 300)")
+    p.add_argument("--natural", action="store_true",
+                   help="fit the gains' natural values, as MATLAB's anfis/fitnet in the thesis "
+                        "(default: log values, so a scheduled gain stays positive)")
     p.add_argument("--budget", type=int, default=1500, metavar="N",
                    help="PSO evaluations per level (default 1500: 30 particles x 50 iterations)")
     p.add_argument("--population", type=int, default=30, metavar="P", help="PSO particles (default 30)")
@@ -165,20 +168,21 @@ def cmd_schedule(args, usage_error) -> int:
     if "anfis" in models:
         primary = "gauss2mf" if "gauss2mf" in mfs else mfs[0]  # the thesis's choice for the laws
         for mf in mfs:
-            anfis, rmse = schedule.train_anfis(ds, mf=mf, n_mfs=args.n_mfs, epochs=args.epochs)
+            anfis, rmse = schedule.train_anfis(ds, mf=mf, n_mfs=args.n_mfs, epochs=args.epochs,
+                                               log=not args.natural)
             training["anfis"][mf] = rmse
             if mf == primary:
                 trained["ANFIS"] = anfis
                 for gain, m in anfis.items():
                     networks.save_model(str(out / "models" / f"anfis_{mf}_{gain}.eqx"), m)
     if "mlp" in models:
-        mlp, rmse = schedule.train_mlp(ds, key=key)
+        mlp, rmse = schedule.train_mlp(ds, key=key, log=not args.natural)
         training["mlp"] = rmse
         trained["NN"] = mlp
         networks.save_model(str(out / "models" / "mlp.eqx"), mlp)
     thesis_training = _thesis_training(preset.get("tables"))
     (out / "training.json").write_text(json.dumps(dict(
-        training_rmse=training, n_mfs=args.n_mfs, epochs=args.epochs, thesis=thesis_training,
+        training_rmse=training, targets="natural" if args.natural else "log", n_mfs=args.n_mfs, epochs=args.epochs, thesis=thesis_training,
         least_error_mf={g: min(training["anfis"], key=lambda mf: training["anfis"][mf][g])
                         for g in ds.params} if training["anfis"] else {}), indent=1))
     result = dict(dataset=len(ds.levels), test_levels=list(map(float, ds.held_out.levels)))

@@ -57,7 +57,8 @@ def test_fixed_step_solvers_converge_at_their_order(solver, order):
 _scenario_of = jaxctrl.controllers.thesis_scenario
 
 
-_ALL = [n for n in jaxctrl.controllers.names() if n != "zero"]
+# controllers with gains (absmc's are all scheduled: tests/test_schedule.py covers it)
+_ALL = [n for n in jaxctrl.controllers.names() if jaxctrl.controllers.gain_names(n)]
 
 
 def _check_jit_vmap_grad(name, **simulate_options):

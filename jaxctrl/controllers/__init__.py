@@ -33,14 +33,16 @@ _THESIS_SCENARIO = {
     "zero": "two_link_ch3", "pd": "two_link_ch3", "pid": "two_link_ch3", "smc": "otdirm_ch4_smc",
     "smcb": "two_link_ch3", "pidsmcb": "two_link_ch3", "bsmc": "otdirm_ch4", "ibsmc": "otdirm_ch4",
     "tsmc": "otdirm_ch5", "btsmc": "otdirm_ch5", "ibtsmc": "otdirm_ch5",
+    "absmc": "single_link_ch2", "nn_apidsmcb": "two_link_ch3", "anfis_apidsmcb": "two_link_ch3",
 }
 
 
 def thesis_scenario(name: str) -> str:
     """The scenario the thesis evaluates controller `name` on (NN/NNAO variants: their base's)."""
     _check_name(name)
-    base = name.replace("nnao", "").replace("nn", "") if name.startswith("nn") else name
-    return _THESIS_SCENARIO[base]
+    if name in _THESIS_SCENARIO:
+        return _THESIS_SCENARIO[name]
+    return _THESIS_SCENARIO[name.replace("nnao", "").replace("nn", "")]
 
 
 def names() -> list[str]:

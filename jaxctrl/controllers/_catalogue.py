@@ -237,3 +237,9 @@ def _variant_specs():
 
 
 CATALOGUE.update(_variant_specs())
+
+
+# --- learned gain scheduling (Ch 2-3): ANFIS- and MLP-scheduled BSMC / PIDSMCB --------------
+from ._scheduled_catalogue import scheduled_specs  # noqa: E402  (needs the bases above)
+
+CATALOGUE.update(scheduled_specs(CATALOGUE))

@@ -15,5 +15,6 @@ from .mlp import MLP as MLP
 from .mlp import MLPHistory as MLPHistory
 from .mlp import fit_mlp as fit_mlp
 from .rbf import RBFLayer as RBFLayer
+from .serialise import ExpOutput as ExpOutput
 from .serialise import load_model as load_model
 from .serialise import save_model as save_model

@@ -17,7 +17,18 @@ from .mlp import MLP
 _FORMAT = "jaxctrl-model-1"
 
 
+class ExpOutput(eqx.Module):
+    """exp(inner(x)): a model fitted to log values (positive gains spanning decades)."""
+
+    inner: eqx.Module
+
+    def __call__(self, x):
+        return jnp.exp(self.inner(x))
+
+
 def _header(model) -> dict:
+    if isinstance(model, ExpOutput):
+        return dict(_header(model.inner), exp_output=True)
     if isinstance(model, ANFIS):
         return dict(kind="ANFIS", mf=model.mf, premise=list(model.premise.shape),
                     consequent=list(model.consequent.shape))
@@ -28,6 +39,8 @@ def _header(model) -> dict:
 
 
 def _skeleton(header: dict):
+    if header.get("exp_output"):
+        return ExpOutput(_skeleton({k: v for k, v in header.items() if k != "exp_output"}))
     if header.get("kind") == "ANFIS":
         return ANFIS(premise=jnp.zeros(header["premise"]), consequent=jnp.zeros(header["consequent"]),
                      mf=header["mf"])
@@ -50,6 +63,7 @@ def save_model(path, model) -> None:
     with os.fdopen(fd, "wb") as fh:
         fh.write((json.dumps(header) + "\n").encode())
         eqx.tree_serialise_leaves(fh, model)
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared result from its readers
     os.replace(tmp, path)
 
 

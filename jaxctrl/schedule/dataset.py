@@ -101,6 +101,7 @@ def _atomic_write(path, text):
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-")
     with os.fdopen(fd, "w") as fh:
         fh.write(text)
+    os.chmod(tmp, 0o644)  # mkstemp's 0600 would hide a shared result from its readers
     os.replace(tmp, path)
 
 
@@ -224,10 +225,13 @@ _CH3_TEST = (1.75, 2.85, 7.55, 9.35, 10.82)
 # 8000 N m needs K_w ~ 1e5-1e6 in jaxctrl's reading of (3.15) (D K_d^-1 K_w tanh(s / phi))
 _CH3_BOUNDS = {"K_w": (1e3, 1e7), "phi": (1e-2, 10.0)}
 
+# Ch 2: [x/10, 10x] around Table 2.7.4's BSMC gains pins lambda1 at its upper bound (43.2)
+_CH2_BOUNDS = {"lam1": (0.1, 1000.0), "phi": (1e-3, 1.0), "K_w": (1.0, 1e5)}
+
 THESIS_DATASETS = {
     "chapter2": dict(scenario="single_link_ch2", controller="bsmc", params=("lam1", "phi", "K_w"),
                      levels=tuple(np.linspace(0.0, 50.0, 50).round(6)), test_levels=(),
-                     options=dict(uncertainty=0.1, n_uncertain=1),
+                     bounds=_CH2_BOUNDS, options=dict(uncertainty=0.1, n_uncertain=1),
                      tables=("2.6.1",)),
     "chapter3": dict(scenario="two_link_ch3", controller="pidsmcb", params=("K_w", "phi"),
                      levels=tuple(np.linspace(0.0, 11.0, 110).round(6)), test_levels=_CH3_TEST,

@@ -34,23 +34,42 @@ def scenario_of(ds: Dataset):
     return _scenarios.make(p["scenario"], t1=p["t1"], dt=p["dt"])
 
 
-def train_anfis(ds: Dataset, mf: str = "gauss2mf", n_mfs: int = 10, epochs: int = 300, key=None):
-    """({gain: ANFIS}, {gain: training RMSE}) on the training rows of `ds`."""
+def _targets(train, log):
+    if log and not np.all(train.gains > 0):
+        raise ValueError("schedule: log=True needs positive gains in the data set")
+    return np.log(train.gains) if log else train.gains
+
+
+def train_anfis(ds: Dataset, mf: str = "gauss2mf", n_mfs: int = 10, epochs: int = 300, key=None,
+                log: bool = True):
+    """({gain: model}, {gain: training RMSE in natural units}) on the training rows of `ds`.
+
+    log=True (default) fits log(gain) and schedules exp(ANFIS(level)) (`networks.ExpOutput`):
+    a positive gain stays positive however the model extrapolates, and gains spanning decades
+    are fitted with equal relative weight. log=False fits the natural values as MATLAB's
+    anfis does (the thesis); a gain the model takes below zero is then floored by `Scheduled`.
+    """
     train = ds.train
     x = train.levels[:, None]
+    targets = _targets(train, log)
     models, rmse = {}, {}
     for j, gain in enumerate(ds.params):
-        model, history = _networks.fit_anfis(x, train.gains[:, j], mf=mf, n_mfs=n_mfs,
-                                             epochs=epochs, key=key)
-        models[gain], rmse[gain] = model, float(history.train_rmse.min())
+        model, _ = _networks.fit_anfis(x, targets[:, j], mf=mf, n_mfs=n_mfs, epochs=epochs, key=key)
+        model = _networks.ExpOutput(model) if log else model
+        fit = np.asarray(jax.vmap(model)(jnp.asarray(x)))
+        models[gain] = model
+        rmse[gain] = float(np.sqrt(np.mean((fit - train.gains[:, j]) ** 2)))
     return models, rmse
 
 
-def train_mlp(ds: Dataset, hidden: int = 10, key=None, n_inits: int = 4, max_epochs: int = 1000):
-    """(MLP level -> all gains, {gain: training RMSE}) on the training rows of `ds`."""
+def train_mlp(ds: Dataset, hidden: int = 10, key=None, n_inits: int = 4, max_epochs: int = 1000,
+              log: bool = True):
+    """(MLP level -> all gains, {gain: training RMSE in natural units}) on the training rows;
+    `log` as in `train_anfis`."""
     train = ds.train
-    model, _ = _networks.fit_mlp(train.levels, train.gains, hidden=hidden, key=key,
+    model, _ = _networks.fit_mlp(train.levels, _targets(train, log), hidden=hidden, key=key,
                                  n_inits=n_inits, max_epochs=max_epochs)
+    model = _networks.ExpOutput(model) if log else model
     predicted = np.asarray(jax.vmap(model)(jnp.asarray(train.levels)))
     rmse = {g: float(np.sqrt(np.mean((predicted[:, j] - train.gains[:, j]) ** 2)))
             for j, g in enumerate(ds.params)}
