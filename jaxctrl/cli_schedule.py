@@ -42,8 +42,9 @@ def add_parser(sub):
     p.add_argument("--n-mfs", type=int, default=10, metavar="M", help="MFs per input (default 10)")
     p.add_argument("--epochs", type=int, default=300, metavar="E", help="ANFIS epochs (default 300)")
     p.add_argument("--natural", action="store_true",
-                   help="fit the gains' natural values, as MATLAB's anfis/fitnet in the thesis "
-                        "(default: log values, so a scheduled gain stays positive)")
+                   help="ANFIS fits the gains' natural values, as MATLAB's anfis in the thesis "
+                        "(default: log values, so a scheduled gain stays positive; the MLP fits "
+                        "natural values either way)")
     p.add_argument("--budget", type=int, default=1500, metavar="N",
                    help="PSO evaluations per level (default 1500: 30 particles x 50 iterations)")
     p.add_argument("--population", type=int, default=30, metavar="P", help="PSO particles (default 30)")
@@ -176,13 +177,13 @@ def cmd_schedule(args, usage_error) -> int:
                 for gain, m in anfis.items():
                     networks.save_model(str(out / "models" / f"anfis_{mf}_{gain}.eqx"), m)
     if "mlp" in models:
-        mlp, rmse = schedule.train_mlp(ds, key=key, log=not args.natural)
+        mlp, rmse = schedule.train_mlp(ds, key=key)
         training["mlp"] = rmse
         trained["NN"] = mlp
         networks.save_model(str(out / "models" / "mlp.eqx"), mlp)
     thesis_training = _thesis_training(preset.get("tables"))
     (out / "training.json").write_text(json.dumps(dict(
-        training_rmse=training, targets="natural" if args.natural else "log", n_mfs=args.n_mfs, epochs=args.epochs, thesis=thesis_training,
+        training_rmse=training, anfis_targets="natural" if args.natural else "log", n_mfs=args.n_mfs, epochs=args.epochs, thesis=thesis_training,
         least_error_mf={g: min(training["anfis"], key=lambda mf: training["anfis"][mf][g])
                         for g in ds.params} if training["anfis"] else {}), indent=1))
     result = dict(dataset=len(ds.levels), test_levels=list(map(float, ds.held_out.levels)))

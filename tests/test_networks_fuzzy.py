@@ -137,13 +137,16 @@ def test_anfis_checking_data_select_the_epoch(smooth_data):
 
 def test_mlp_levenberg_marquardt_beats_gradient_descent(smooth_data):
     x, y = smooth_data
-    model, history = networks.fit_mlp(x[:, 0], y, hidden=10, key=jax.random.key(0), max_epochs=300)
+    model, history = networks.fit_mlp(x[:, 0], y, hidden=10, key=jax.random.key(0), max_epochs=300,
+                                      n_inits=2)
     assert history.train_rmse[history.best_init] < 1.0  # on targets spanning ~600
+    # vmapped over the starts: each start's figures, the best one returned
+    assert history.train_rmse.shape == (2,) and history.best_init == int(np.argmin(history.train_rmse))
     assert model(jnp.array(3.0)).shape == ()
     # plain gradient descent (Adam) from the same initial weights and scaling, same 300 epochs
     from jaxctrl.networks.mlp import _to_unit, nguyen_widrow
 
-    W = nguyen_widrow(jax.random.split(jax.random.key(0), 1)[0], 1, 10, 1)
+    W = nguyen_widrow(jax.random.split(jax.random.key(0), 2)[history.best_init], 1, 10, 1)
     xs = _to_unit(jnp.asarray(x), x.min(), x.max())
     ys = _to_unit(jnp.asarray(y)[:, None], y.min(), y.max())
     probe = model
@@ -169,11 +172,19 @@ def test_mlp_levenberg_marquardt_beats_gradient_descent(smooth_data):
     assert gd_rmse > 10 * history.train_rmse[history.best_init]
 
 
-def test_mlp_is_vmapped_over_initialisations(smooth_data):
+def test_mlp_under_jit_vmap_grad_and_errors(smooth_data):
     x, y = smooth_data
-    model, history = networks.fit_mlp(x, y, n_inits=3, max_epochs=50, key=jax.random.key(2))
-    assert history.train_rmse.shape == (3,) and history.best_init == int(np.argmin(history.train_rmse))
-    assert model.W1.shape == (10, 1)
+    W1, b1, W2, b2 = networks.mlp.nguyen_widrow(jax.random.key(2), 1, 10, 1)
+    model = networks.MLP(W1=W1, b1=b1, W2=W2, b2=b2, x_lo=jnp.zeros(1), x_hi=jnp.full(1, 11.0),
+                         y_lo=jnp.full(1, y.min()), y_hi=jnp.full(1, y.max()), scalar_output=True)
+    # the trained network under jit, vmap and grad (inputs and weights)
+    xs = jnp.asarray(x[:5, 0])
+    np.testing.assert_allclose(jax.jit(jax.vmap(model))(xs), [model(v) for v in xs], rtol=1e-12)
+    g = jax.grad(lambda m: jnp.sum(jax.vmap(m)(xs)))(model)
+    assert np.all(np.isfinite(g.W1)) and np.any(g.W1 != 0)
+    h = 1e-5
+    fd = (model(xs[1] + h) - model(xs[1] - h)) / (2 * h)
+    np.testing.assert_allclose(jax.grad(model)(xs[1]), fd, rtol=1e-5)
     with pytest.raises(ValueError, match="'hidden'"):
         networks.fit_mlp(x, y, hidden=0)
     with pytest.raises(ValueError, match="'mf'"):

@@ -1,5 +1,6 @@
 """The thesis tuning study: its ordering checks and a reduced run."""
 
+import numpy as np
 import pytest
 
 from jaxctrl.tune import study
@@ -37,6 +38,18 @@ def test_study_validates_its_arguments():
 @pytest.mark.slow
 def test_reduced_study_runs_and_prints_beside_the_thesis():
     res = study.run_study(budget=15, t1=1.2, tables=("two_link_pid",))
-    assert len(res["two_link_pid"]) == 3 and res["orderings"]
+    assert len(res["two_link_pid"]) == 6 and res["orderings"]  # 5 % (3.4.1) and 10 % (3.4.2)
     text = study.format_tables(res)
-    assert "3.4.2" in text and "0.5506" in text  # the thesis's IATE J beside ours
+    assert "3.4.1" in text and "3.4.2" in text and "0.5506" in text  # the thesis's IATE J beside ours
+
+
+@pytest.mark.slow
+def test_study_regenerates_the_scheduling_tables():
+    res = study.run_study(budget=15, t1=1.2, tables=("scheduling",))
+    rows = res["scheduling"]
+    training = [r for r in rows if r["kind"] == "training"]
+    assert {r["table"] for r in training} == {"2.6.1", "3.3.1"} and len(training) == 16
+    comparison = [r for r in rows if r["kind"] == "comparison"]
+    assert {r["table"] for r in comparison} == {"3.4.6", "3.5.5"} and len(comparison) == 10
+    assert all(np.isfinite(r["J_ANFIS"]) and np.isfinite(r["J_NN"]) for r in comparison)
+    assert "| 3.5.5 | 10.82 |" in study.format_tables(res)

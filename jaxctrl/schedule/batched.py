@@ -21,10 +21,14 @@ import numpy as np
 from jax import lax
 from jax.sharding import Mesh, PartitionSpec
 
+from .._cache import BoundedCache
 from ..tune import Box
 from ..tune.batch import _evaluate, auto_mode, fast_paths_of
 from ..fast_paths import compiler_options
 from ..fast_paths.xla_options import setup_options
+
+
+_COMPILED = BoundedCache(8)  # signature -> (start, compiled chunk, finish)
 
 
 def _stack(trees):
@@ -119,13 +123,23 @@ def tune_many(tuner, objectives: Sequence, keys, n_iters: int, *, devices: Optio
         local_finish = jax.shard_map(local_finish, mesh=mesh, in_specs=(rows, rows), out_specs=(rows, rows),
                                      check_vma=False)
     fast = fast_paths_of(objectives[0])
-    small = setup_options(objectives[0].dtype, fast)  # the one-off start and finish
-    start_fn = jax.jit(local_start, compiler_options=small)
-    finish_fn = jax.jit(local_finish, compiler_options=small)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    static_leaves, static_def = jax.tree_util.tree_flatten(static)
+    signature = (repr(tuner), treedef, tuple((x.shape, x.dtype) for x in leaves), static_def,
+                 tuple(static_leaves), n_iters, length, n_devices)
     t0 = time.perf_counter()
-    state, k_run = start_fn(dynamic, keys)
-    compiled = jax.jit(local_chunk).lower(dynamic, state, k_run, jnp.asarray(0)).compile(
-        compiler_options(objectives[0].dtype, fast))
+    cached = _COMPILED.get(signature)
+    if cached is None:
+        small = setup_options(objectives[0].dtype, fast)  # the one-off start and finish
+        start_fn = jax.jit(local_start, compiler_options=small)
+        finish_fn = jax.jit(local_finish, compiler_options=small)
+        state, k_run = start_fn(dynamic, keys)
+        compiled = jax.jit(local_chunk).lower(dynamic, state, k_run, jnp.asarray(0)).compile(
+            compiler_options(objectives[0].dtype, fast))
+        _COMPILED.put(signature, (start_fn, compiled, finish_fn))
+    else:
+        start_fn, compiled, finish_fn = cached
+        state, k_run = start_fn(dynamic, keys)
     compile_s = time.perf_counter() - t0
     history = np.full((n + pad, n_iters), np.inf)
     t0 = time.perf_counter()

@@ -173,6 +173,7 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
                  for k, v in options.items() if k != "gains"},
         jaxctrl_version=__version__)
     signature = json.dumps(dict(provenance, levels=all_levels.tolist(), test=is_test.tolist()), sort_keys=True)
+    previous = {}
     gains = np.full((n_levels, dim), np.nan)
     costs = np.full(n_levels, np.nan)
     done = np.zeros(n_levels, bool)
@@ -184,6 +185,7 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
                              "(scenario, controller, levels, tuner or seed differ); remove it or drop resume")
         for i, row in saved["rows"].items():
             gains[int(i)], costs[int(i)], done[int(i)] = row["gains"], row["cost"], True
+        previous = saved.get("seconds", {})
     bar = None
     if progress is True or (progress is None and os.isatty(2)):
         from tqdm.auto import tqdm
@@ -191,7 +193,8 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
         bar = tqdm(total=n_levels * int(n_iters), desc="data set", unit="level-it", leave=False)
         bar.update(int(done.sum()) * int(n_iters))
     t_start = time.perf_counter()
-    compile_s = run_s = 0.0
+    # a resumed data set's seconds include the finished blocks' (kept in the checkpoint)
+    compile_s, run_s = previous.get("compile_s", 0.0), previous.get("run_s", 0.0)
     todo = np.flatnonzero(~done)
     for start in range(0, todo.size, block):
         idx = todo[start:start + block]
@@ -212,10 +215,13 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
         if checkpoint:
             rows = {str(int(i)): dict(gains=gains[i].tolist(), cost=float(costs[i]))
                     for i in np.flatnonzero(done)}
-            _atomic_write(checkpoint, json.dumps(dict(signature=signature, rows=rows)))
+            _atomic_write(checkpoint, json.dumps(dict(signature=signature, rows=rows,
+                                                      seconds=dict(compile_s=compile_s, run_s=run_s))))
     if bar is not None:
         bar.close()
-    provenance.update(compile_s=compile_s, run_s=run_s, wall_s=time.perf_counter() - t_start)
+    provenance.update(compile_s=compile_s, run_s=run_s,
+                      wall_s=previous.get("compile_s", 0.0) + previous.get("run_s", 0.0)
+                      + time.perf_counter() - t_start)
     return Dataset(levels=all_levels, params=tuple(objectives[0].params), gains=gains, cost=costs,
                    test=is_test, provenance=provenance)
 

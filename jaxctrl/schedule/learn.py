@@ -5,8 +5,8 @@ comparison (Tables 3.4.6, 3.5.5) and its ANOVA (Fig 3.15).
   level, on the training rows; `train_mlp(ds, ...)`: one `fitnet`-style MLP for all the gains.
 - `scheduled(ds, models, scenario)`: the data set's controller (its fixed gains) as a
   `controllers.Scheduled` of the trained models.
-- `cost_at(controller, scenario, level, ds)`: J of a fresh rollout at one level, with the data
-  set's cost and options (the same cost PSO minimised).
+- `cost_at(controller, scenario, levels, ds)`: J of fresh rollouts of a Scheduled controller at
+  levels (one vmapped call), with the data set's cost and options (the cost PSO minimised).
 - `compare(ds, scheduled_by_name, scenario)`: per test level the PSO gains and J beside each
   scheduled controller's gains and J.
 """
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Optional
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -63,9 +64,12 @@ def train_anfis(ds: Dataset, mf: str = "gauss2mf", n_mfs: int = 10, epochs: int 
 
 
 def train_mlp(ds: Dataset, hidden: int = 10, key=None, n_inits: int = 4, max_epochs: int = 1000,
-              log: bool = True):
-    """(MLP level -> all gains, {gain: training RMSE in natural units}) on the training rows;
-    `log` as in `train_anfis`."""
+              log: bool = False):
+    """(MLP level -> all gains, {gain: training RMSE in natural units}) on the training rows.
+
+    Natural values by default, as the thesis's `fitnet` (its [-1, 1] output scaling already
+    spans the gains' range; in log space the 0 % level, where any gain is optimal and PSO
+    returns the lower bound, dominates the fit). `log=True` as in `train_anfis`."""
     train = ds.train
     model, _ = _networks.fit_mlp(train.levels, _targets(train, log), hidden=hidden, key=key,
                                  n_inits=n_inits, max_epochs=max_epochs)
@@ -97,21 +101,31 @@ def _options(ds: Dataset) -> dict:
     return {k: saved[k] for k in _OBJECTIVE_OPTIONS if k in saved}
 
 
-def cost_at(controller, scenario, level: float, ds: Dataset) -> float:
-    """J of `controller` on `scenario` at disturbance `level`, with the data set's cost and
-    options (the cost its PSO rows minimised)."""
-    obj = _tune.objective(scenario, controller, {"unused": _first_leaf(controller)},
-                          cost=ds.provenance.get("cost", "iste"), disturbance_levels=[float(level)],
-                          bounds={"unused": (-1e300, 1e300)}, **_options(ds))
-    return float(obj(obj.decode(obj.z0)))
+def _level_costs(controller, scenario, ds: Dataset):
+    """A compiled levels (L,) -> J (L,) of the Scheduled `controller`, each level's rollout with
+    the step at that level and the controller scheduled at it, the data set's cost and options
+    (the cost its PSO rows minimised): one compilation for every level."""
+    if not isinstance(controller, _controllers.Scheduled):
+        raise ValueError("schedule.cost_at: the controller must be a controllers.Scheduled")
+    base = _tune.objective(scenario, controller, {"level": lambda c: c.level},
+                           cost=ds.provenance.get("cost", "iste"), disturbance_levels=[0.0],
+                           bounds={"level": (-1.0, 1e6)}, **_options(ds))
+    shape = base.scenarios.disturbance.magnitude.shape  # (n_scenarios, n_dof)
+
+    def one(level):
+        magnitude = jnp.full(shape, 0.01 * level * scenario.max_torque)
+        obj = eqx.tree_at(lambda o: o.scenarios.disturbance.magnitude, base, magnitude)
+        return obj(jnp.atleast_1d(level))
+
+    return jax.jit(jax.vmap(one))
 
 
-def _first_leaf(controller):
-    """A selector of the controller's level (Scheduled) or of any one float leaf: the cost is
-    evaluated at the controller's own values, the parameter only gives the objective a shape."""
-    if isinstance(controller, _controllers.Scheduled):
-        return lambda c: c.level
-    return lambda c: jax.tree_util.tree_leaves(c)[0]
+def cost_at(controller, scenario, level, ds: Dataset):
+    """J of the Scheduled `controller` scheduled at and disturbed by `level` (a number, or an
+    array of levels evaluated in one vmapped call)."""
+    levels = jnp.atleast_1d(jnp.asarray(level, dtype=float))
+    costs = np.asarray(_level_costs(controller, scenario, ds)(levels))
+    return float(costs[0]) if np.ndim(level) == 0 else costs
 
 
 def compare(ds: Dataset, controllers: dict, scenario=None) -> list[dict]:
@@ -119,14 +133,14 @@ def compare(ds: Dataset, controllers: dict, scenario=None) -> list[dict]:
     `Scheduled`) its gains at the level and J of a fresh rollout."""
     scenario = scenario_of(ds) if scenario is None else scenario
     held = ds.held_out
+    costs = {name: cost_at(ctrl, scenario, held.levels, ds) for name, ctrl in controllers.items()}
     rows = []
     for i, level in enumerate(held.levels):
         row = dict(level=float(level), pso=dict(zip(ds.params, held.gains[i].tolist())),
                    J_pso=float(held.cost[i]))
         for name, ctrl in controllers.items():
-            at = ctrl.at_level(level)
-            row[name] = dict(zip(ds.params, np.asarray(at.scheduled_gains()).tolist()))
-            row[f"J_{name}"] = cost_at(at, scenario, level, ds)
+            row[name] = dict(zip(ds.params, np.asarray(ctrl.at_level(level).scheduled_gains()).tolist()))
+            row[f"J_{name}"] = float(costs[name][i])
         rows.append(row)
     return rows
 

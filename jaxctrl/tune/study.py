@@ -4,13 +4,15 @@
 
 | key        | thesis tables            | what                                                     |
 |------------|--------------------------|----------------------------------------------------------|
-| single_pd_pid | 2.3.1-2.3.4, 2.7.1-2.7.2 | PD vs PID x IATE/ISE/ISTE x Nelder-Mead/GA/PSO, single link, 10 % |
-| single_levels | 2.3.4-2.3.9, 2.7.3    | GA and PSO PID (ISTE) over 0-50 % step disturbances       |
+| single_pd_pid | 2.3.1-2.3.4, 2.7.1-2.7.2 | PD vs PID x IATE/ISE/ISTE x Nelder-Mead/GA/PSO, single link, 10 % (PSO rows with the 10 % parameter uncertainty of §2.7) |
+| single_levels | 2.3.4-2.3.9, 2.7.3    | GA PID x IATE/ISE/ISTE and PSO PID (ISTE) over 0-50 % step disturbances |
 | bsmc_levels   | 2.7.4                 | BSMC (ISTE, PSO) over 0-50 %, single link                 |
-| two_link_pid  | 3.4.2                 | PID x IATE/ISE/ISTE (PSO), 2-DOF arm, 10 %                |
-| two_link_smc  | 3.4.3-3.4.5           | SMC, SMCB, PIDSMCB (ISTE, PSO) and PID, 2-DOF arm, 10 %   |
+| two_link_pid  | 3.4.1-3.4.2           | PID x IATE/ISE/ISTE (PSO), 2-DOF arm, 5 % and 10 %        |
+| two_link_smc  | 3.4.3-3.4.5           | SMC, SMCB, PIDSMCB (ISTE, PSO) at 5, 7.5, 10 % and PID, 2-DOF arm |
 | two_link_tuners | (2.2, Ch 3)         | Nelder-Mead vs GA vs PSO on PIDSMCB (ISTE)                |
 | three_link_pid | 3.5.1                | PID (ISTE, PSO), 3-DOF arm, 10 %                          |
+| three_link_smc | 3.5.2-3.5.4          | SMC, SMCB, PIDSMCB (ISTE, PSO) at 5, 7.5, 10 %, 3-DOF arm |
+| scheduling    | 2.6.1, 3.3.1, 3.4.6, 3.5.5 | the gain-scheduling data sets (`jaxctrl.schedule`) at the study's budget: ANFIS training error per MF type, PSO / NN / ANFIS J at the test levels |
 
 and checks the orderings the thesis claims (`orderings`): ISTE gives the smallest objective
 value, then ISE, then IATE; GA and PSO reach a cost <= Nelder-Mead's; PID <= PD; PIDSMCB <= PID;
@@ -41,7 +43,8 @@ SINGLE_BOUNDS = {"Kp": (1e-2, 1e4), "Ki": (1e-2, 1e4), "Kd": (1e-1, 2e3), "lam1"
 ARM_BOUNDS = {"Kp": (1.0, 1e4), "Ki": (1.0, 1e4), "Kd": (1.0, 1e4), "lam": (0.1, 2000.0),
               "K_w": (1.0, 1e4), "phi": (1e-3, 2.0)}
 TABLES = ("single_pd_pid", "single_levels", "bsmc_levels", "two_link_pid", "two_link_smc",
-          "two_link_tuners", "three_link_pid")
+          "two_link_tuners", "three_link_pid", "three_link_smc", "scheduling")
+SMC_LEVELS = {5.0: "5%dis", 7.5: "7.5%dis", 10.0: "10%dis"}
 PARAMS = {"pd": ("Kp", "Kd"), "pid": ("Kp", "Ki", "Kd"), "smc": ("lam", "K_w"),  # phi = 1 (2.23)
           "smcb": ("lam", "K_w", "phi"), "pidsmcb": ("Kp", "Ki", "Kd", "K_w", "phi"),
           "bsmc": ("lam1", "K_w", "phi")}
@@ -54,20 +57,22 @@ def _tuner(name, budget):
     return (PSO(n_particles=size) if name == "pso" else GA(population=size)), max(1, budget // size)
 
 
-def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent=None):
+def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent=None, **options):
     overrides = {"t1": t1}
     if percent is not None:
         overrides["disturbance_percent"] = percent
     scn = _scenarios.make(scenario_name, **overrides)
     bounds_table = SINGLE_BOUNDS if scenario_name.startswith("single") else ARM_BOUNDS
     params = PARAMS[controller]
-    obj = _objective(scn, controller, params, cost=cost, bounds={p: bounds_table[p] for p in params})
+    obj = _objective(scn, controller, params, cost=cost, bounds={p: bounds_table[p] for p in params},
+                     **options)
     tuner, n_iters = _tuner(tuner_name, budget)
     res = _run(tuner, obj, jax.random.key(seed), n_iters, progress=False)
     return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
                 percent=percent, best_cost=res.best_cost, best_params=res.best_params,
                 n_evals=res.n_evals, wall_s=res.wall_s, compile_s=res.compile_s,
-                n_diverged=res.n_diverged)
+                n_diverged=res.n_diverged, **({"uncertainty": options["uncertainty"]}
+                                              if "uncertainty" in options else {}))
 
 
 def _thesis_j(table_id, column):
@@ -89,8 +94,10 @@ def _rows(table, budget, t1, seed):
                ("pd", "ga"): "2.3.3", ("pid", "ga"): "2.3.4", ("pd", "pso"): "2.7.1",
                ("pid", "pso"): "2.7.2"}
         for (ctrl, tuner), tid in ids.items():
+            # §2.7 (Tables 2.7.1-2.7.2) tunes with 10 % parameter uncertainty
+            extra = dict(uncertainty=0.1, n_uncertain=1) if tuner == "pso" else {}
             for cost in CRITERIA:
-                r = _tune("single_link_ch2", ctrl, cost, tuner, budget, t1, seed)
+                r = _tune("single_link_ch2", ctrl, cost, tuner, budget, t1, seed, **extra)
                 r.update(thesis_table=tid, thesis_j=_thesis_j(tid, cost.upper()))
                 rows.append(r)
     elif table in ("single_levels", "bsmc_levels"):
@@ -99,26 +106,34 @@ def _rows(table, budget, t1, seed):
         ga_ids = {0.0: "2.3.5", 10.0: "2.3.4", 20.0: "2.3.6", 30.0: "2.3.7", 40.0: "2.3.8", 50.0: "2.3.9"}
         for ctrl, tuner in specs:
             for level in levels:
-                r = _tune("single_link_ch2", ctrl, "iste", tuner, budget, t1, seed, percent=level)
-                if ctrl == "bsmc":
-                    tid, j = "2.7.4", _level_j("2.7.4", level)
-                elif tuner == "ga":
-                    tid, j = ga_ids[level], _thesis_j(ga_ids[level], "ISTE")
-                else:
-                    tid, j = "2.7.3", _level_j("2.7.3", level)
-                r.update(thesis_table=tid, thesis_j=j)
-                rows.append(r)
+                # GA's Tables 2.3.5-2.3.9 give all three criteria (10 %: single_pd_pid's 2.3.4)
+                costs = CRITERIA if (tuner == "ga" and level != 10.0) else ("iste",)
+                for cost in costs:
+                    r = _tune("single_link_ch2", ctrl, cost, tuner, budget, t1, seed, percent=level)
+                    if ctrl == "bsmc":
+                        tid, j = "2.7.4", _level_j("2.7.4", level)
+                    elif tuner == "ga":
+                        tid, j = ga_ids[level], _thesis_j(ga_ids[level], cost.upper())
+                    else:
+                        tid, j = "2.7.3", _level_j("2.7.3", level)
+                    r.update(thesis_table=tid, thesis_j=j)
+                    rows.append(r)
     elif table == "two_link_pid":
-        for cost in CRITERIA:
-            r = _tune("two_link_ch3", "pid", cost, "pso", budget, t1, seed)
-            r.update(thesis_table="3.4.2", thesis_j=_thesis_j("3.4.2", cost.upper()))
-            rows.append(r)
-    elif table == "two_link_smc":
-        for ctrl, tid in (("pid", "3.4.2"), ("smc", "3.4.3"), ("smcb", "3.4.4"), ("pidsmcb", "3.4.5")):
-            r = _tune("two_link_ch3", ctrl, "iste", "pso", budget, t1, seed)
-            col = "ISTE" if ctrl == "pid" else "10%dis"
-            r.update(thesis_table=tid, thesis_j=_thesis_j(tid, col))
-            rows.append(r)
+        for level, tid in ((5.0, "3.4.1"), (None, "3.4.2")):
+            for cost in CRITERIA:
+                r = _tune("two_link_ch3", "pid", cost, "pso", budget, t1, seed, percent=level)
+                r.update(thesis_table=tid, thesis_j=_thesis_j(tid, cost.upper()))
+                rows.append(r)
+    elif table in ("two_link_smc", "three_link_smc"):
+        scenario = "two_link_ch3" if table == "two_link_smc" else "three_link_ch3"
+        ids = ({"pid": "3.4.2", "smc": "3.4.3", "smcb": "3.4.4", "pidsmcb": "3.4.5"}
+               if table == "two_link_smc" else {"smc": "3.5.2", "smcb": "3.5.3", "pidsmcb": "3.5.4"})
+        for ctrl, tid in ids.items():
+            for level, col in ((None, "ISTE"),) if ctrl == "pid" else SMC_LEVELS.items():
+                r = _tune(scenario, ctrl, "iste", "pso", budget, t1, seed,
+                          percent=None if level == 10.0 else level)
+                r.update(thesis_table=tid, thesis_j=_thesis_j(tid, col))
+                rows.append(r)
     elif table == "two_link_tuners":
         for tuner in ("nelder_mead", "ga", "pso"):
             r = _tune("two_link_ch3", "pidsmcb", "iste", tuner, budget, t1, seed)
@@ -128,6 +143,37 @@ def _rows(table, budget, t1, seed):
         r = _tune("three_link_ch3", "pid", "iste", "pso", budget, t1, seed)
         r.update(thesis_table="3.5.1", thesis_j=_thesis_j("3.5.1", "ISTE"))
         rows.append(r)
+    elif table == "scheduling":
+        rows = _scheduling_rows(budget, t1, seed)
+    return rows
+
+
+def _scheduling_rows(budget, t1, seed):
+    """Tables 2.6.1, 3.3.1 (ANFIS training RMSE per MF type) and 3.4.6, 3.5.5 (J at the test
+    levels: PSO, MLP- and ANFIS-scheduled), from the thesis's data sets at this budget."""
+    from .. import networks, schedule
+
+    rows = []
+    for key, preset in schedule.THESIS_DATASETS.items():
+        size = 15
+        ds = schedule.dataset(preset["scenario"], preset["controller"], preset["params"],
+                              preset["levels"], test_levels=preset["test_levels"],
+                              tuner=PSO(n_particles=size), n_iters=max(1, budget // size), seed=seed,
+                              bounds=preset.get("bounds"), t1=t1, progress=False,
+                              **preset.get("options", {}))
+        for mf in networks.MEMBERSHIP_FUNCTIONS:
+            models, rmse = schedule.train_anfis(ds, mf=mf)
+            tid = {"chapter2": "2.6.1", "chapter3": "3.3.1"}.get(key)
+            if tid:
+                rows.append(dict(kind="training", table=tid, data_set=key, mf=mf, rmse=rmse))
+            if mf == "gauss2mf":
+                anfis = models
+        if ds.test.any():
+            mlp, _ = schedule.train_mlp(ds)
+            tid = {"chapter3": "3.4.6", "chapter3_three_link": "3.5.5"}[key]
+            for r in schedule.compare(ds, {"NN": schedule.scheduled(ds, mlp),
+                                           "ANFIS": schedule.scheduled(ds, anfis)}):
+                rows.append(dict(kind="comparison", table=tid, data_set=key, **r))
     return rows
 
 
@@ -226,6 +272,9 @@ def format_tables(results: dict) -> str:
     for table, rows in results.items():
         if table == "orderings":
             continue
+        if table == "scheduling":
+            lines += _format_scheduling(rows)
+            continue
         lines += [f"\n### {table}", "",
                   "| controller | cost | tuner | dist % | J (jaxctrl) | J (thesis) | table | gains (jaxctrl) |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -244,3 +293,18 @@ def format_tables(results: dict) -> str:
             detail = ", ".join(f"{v:.4g}" for v in detail)
         lines.append(f"- [{'holds' if o['holds'] else 'does not hold'}] {o['claim']}: {detail}")
     return "\n".join(lines)
+
+
+def _format_scheduling(rows) -> list[str]:
+    lines = ["\n### scheduling (Tables 2.6.1, 3.3.1: ANFIS training RMSE; 3.4.6, 3.5.5: J)", "",
+             "| table | data set | MF | training RMSE per gain |", "|---|---|---|---|"]
+    for r in rows:
+        if r["kind"] == "training":
+            lines.append(f"| {r['table']} | {r['data_set']} | {r['mf']} | "
+                         + ", ".join(f"{g} {v:.3g}" for g, v in r["rmse"].items()) + " |")
+    lines += ["", "| table | level % | J (PSO) | J (NN) | J (ANFIS) |", "|---|---|---|---|---|"]
+    for r in rows:
+        if r["kind"] == "comparison":
+            lines.append(f"| {r['table']} | {r['level']:g} | {r['J_pso']:.3g} | {r['J_NN']:.3g} | "
+                         f"{r['J_ANFIS']:.3g} |")
+    return lines
