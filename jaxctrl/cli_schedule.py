@@ -28,8 +28,10 @@ def add_parser(sub):
 
     p = sub.add_parser("schedule", help="PSO data set over disturbance levels, ANFIS/MLP scheduling, "
                                         "comparison and ANOVA (Ch 2-3)")
-    p.add_argument("--scenario", default="two_link_ch3", choices=scenarios.names(), metavar="S")
-    p.add_argument("--controller", default="pidsmcb", choices=controllers.names(), metavar="C")
+    p.add_argument("--scenario", default="two_link_ch3", choices=scenarios.names(), metavar="S",
+                   help=f"one of {', '.join(scenarios.names())} (default two_link_ch3)")
+    p.add_argument("--controller", default="pidsmcb", choices=controllers.names(), metavar="C",
+                   help="the law whose gains are scheduled (default pidsmcb)")
     p.add_argument("--params", default=None, metavar="a,b", help="gains to schedule (default: the preset's)")
     p.add_argument("--levels", default=None, metavar="LO:HI:STEP",
                    help="training levels in %% of the maximum torque: LO:HI:STEP (inclusive) or a "
@@ -48,12 +50,12 @@ def add_parser(sub):
     p.add_argument("--budget", type=int, default=1500, metavar="N",
                    help="PSO evaluations per level (default 1500: 30 particles x 50 iterations)")
     p.add_argument("--population", type=int, default=30, metavar="P", help="PSO particles (default 30)")
-    p.add_argument("--seed", type=int, default=0, metavar="K")
+    p.add_argument("--seed", type=int, default=0, metavar="K", help="PSO seed (default 0)")
     p.add_argument("--t1", type=float, default=None, help="final time [s] (default: the scenario's)")
     p.add_argument("--dt", type=float, default=None, help="step [s] (default: the scenario's)")
     p.add_argument("--block-size", type=int, default=None, metavar="L",
                    help="levels per batched computation (default all; resume keeps finished blocks)")
-    p.add_argument("--out", default="results/schedule", metavar="DIR")
+    p.add_argument("--out", default="results/schedule", metavar="DIR", help="output folder")
     p.add_argument("--resume", action="store_true", help="keep the levels a previous run finished")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p

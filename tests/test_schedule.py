@@ -226,3 +226,30 @@ def test_absmc_gradient_through_its_three_models():
     ctrl = controllers.make("absmc", short.plant)
     obj = tune.objective(short, ctrl, {"level": lambda c: c.level}, bounds={"level": (0.0, 50.0)})
     assert np.all(np.isfinite(jax.grad(lambda t: obj(t))(jnp.array([4.0]))))
+
+
+_SHARDED_LEVELS = """
+import jax, numpy as np, jaxctrl
+from jaxctrl import schedule, tune
+assert len(jax.devices()) == 2
+scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.1)
+args = dict(tuner=tune.PSO(n_particles=4), n_iters=2, seed=1, bounds={"K_w": (1e3, 1e5), "phi": (0.5, 10.0)},
+            progress=False)
+two = schedule.dataset(scn, "pidsmcb", ["K_w", "phi"], [1.0, 4.0, 8.0], devices=2, **args)  # 3 levels: one padded
+one = schedule.dataset(scn, "pidsmcb", ["K_w", "phi"], [1.0, 4.0, 8.0], devices=1, **args)
+np.testing.assert_allclose(two.gains, one.gains, rtol=1e-9)
+np.testing.assert_allclose(two.cost, one.cost, rtol=1e-6)
+print("OK")
+"""
+
+
+@pytest.mark.slow
+def test_levels_sharded_over_two_devices_match_one_device():
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    out = subprocess.run([sys.executable, "-c", _SHARDED_LEVELS], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert out.returncode == 0 and "OK" in out.stdout, out.stderr[-3000:]

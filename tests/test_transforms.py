@@ -57,8 +57,12 @@ def test_fixed_step_solvers_converge_at_their_order(solver, order):
 _scenario_of = jaxctrl.controllers.thesis_scenario
 
 
-# controllers with gains (absmc's are all scheduled: tests/test_schedule.py covers it)
-_ALL = [n for n in jaxctrl.controllers.names() if jaxctrl.controllers.gain_names(n)]
+# the controllers with gains, but the learned-scheduling ones: a Scheduled controller runs its
+# base law (in this list) at the models' gains, and tests/test_schedule.py checks jit, vmap and
+# grad of Scheduled through the level and the models' weights
+_SCHEDULED = ("absmc", "nn_apidsmcb", "anfis_apidsmcb")
+_ALL = [n for n in jaxctrl.controllers.names()
+        if jaxctrl.controllers.gain_names(n) and n not in _SCHEDULED]
 
 
 def _check_jit_vmap_grad(name, **simulate_options):

@@ -106,6 +106,7 @@ def test_the_gradient_tuner_trains_network_weights_of_a_user_controller():
                                rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_objective_over_weights_is_transformable():
     obj = tune.objective(SCN, _user(), {"K": lambda c: c.K}, bounds={"K": (-500.0, 500.0)})
     thetas = jnp.stack([jnp.zeros(obj.dim), jnp.full(obj.dim, 3.0)])
@@ -136,3 +137,13 @@ def test_instance_errors_are_clear():
     # names a registered controller does not list as gains are refused by name
     with pytest.raises(ValueError, match="unknown gain 'centres'"):
         tune.objective(SCN, "nnsmc", ["centres"])
+
+
+def test_checkpoints_tell_controllers_apart_by_their_untuned_values():
+    # two instances of one class differing only in an untuned gain are different problems
+    a = tune.objective(SCN, _user(kd=5.0), ["kp"])
+    b = tune.objective(SCN, _user(kd=6.0), ["kp"])
+    assert a.describe() != b.describe()
+    assert a.describe() == tune.objective(SCN, _user(kd=5.0), ["kp"]).describe()
+    fixed = tune.objective(SCN, "pid", ["Kp"], gains={"Ki": 0.0})
+    assert fixed.describe() != tune.objective(SCN, "pid", ["Kp"]).describe()

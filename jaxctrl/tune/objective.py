@@ -125,8 +125,15 @@ class Objective(eqx.Module):
         return self(self.decode(z))
 
     def describe(self) -> str:
-        """A string identifying the problem (checkpoints refuse another problem's state)."""
-        return repr((self.label, self.params, np.asarray(self.lo).tolist(),
+        """A string identifying the problem (checkpoints refuse another problem's state): the
+        controller's label and a digest of its untuned values, the parameters, bounds, cost and
+        scenarios."""
+        import hashlib
+
+        digest = hashlib.sha1()
+        for leaf in jax.tree_util.tree_leaves(self.controller):
+            digest.update(np.asarray(leaf).tobytes())
+        return repr((self.label, digest.hexdigest()[:16], self.params, np.asarray(self.lo).tolist(),
                      np.asarray(self.hi).tolist(), repr(self.cost), self.aggregate,
                      self.n_scenarios, self.scenarios.name, self.scenarios.t1,
                      self.scenarios.dt))
