@@ -1,32 +1,27 @@
-"""Execute the tour notebook at a reduced horizon."""
+"""Execute the notebooks at reduced size."""
 
-import os
 from pathlib import Path
 
 import nbformat
 from nbclient import NotebookClient
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "01_simulate.ipynb"
+FOLDER = Path(__file__).resolve().parents[1] / "notebooks"
+
+
+def _execute(name, monkeypatch, timeout, **env) -> str:
+    """Run notebook `name` with `env` set and return its code cells' text output."""
+    for key, value in {"MPLBACKEND": "Agg", **env}.items():
+        monkeypatch.setenv(key, value)
+    nb = nbformat.read(FOLDER / name, as_version=4)
+    NotebookClient(nb, timeout=timeout, kernel_name="python3",
+                   resources={"metadata": {"path": str(FOLDER)}}).execute()
+    return "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
 
 
 def test_tour_notebook_runs(monkeypatch):
-    monkeypatch.setenv("JAXCTRL_NOTEBOOK_T1", "1.5")
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    NotebookClient(nb, timeout=600, kernel_name="python3",
-                   resources={"metadata": {"path": str(NOTEBOOK.parent)}}).execute()
-    outputs = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
-    assert "status 0" in outputs
-
-
-SCHEDULING = NOTEBOOK.parent / "03_gain_scheduling.ipynb"
+    assert "status 0" in _execute("01_simulate.ipynb", monkeypatch, 600, JAXCTRL_NOTEBOOK_T1="1.5")
 
 
 def test_gain_scheduling_notebook_runs(monkeypatch):
-    monkeypatch.setenv("JAXCTRL_NOTEBOOK_SMALL", "1")
-    monkeypatch.setenv("MPLBACKEND", "Agg")
-    nb = nbformat.read(SCHEDULING, as_version=4)
-    NotebookClient(nb, timeout=900, kernel_name="python3",
-                   resources={"metadata": {"path": str(SCHEDULING.parent)}}).execute()
-    outputs = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", []))
+    outputs = _execute("03_gain_scheduling.ipynb", monkeypatch, 900, JAXCTRL_NOTEBOOK_SMALL="1")
     assert "J_ANFIS" in outputs and "| Columns |" in outputs and "status 0" in outputs

@@ -18,12 +18,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 from jax.sharding import Mesh, PartitionSpec
 
 from .._cache import BoundedCache
 from ..tune import Box
-from ..tune.batch import _evaluate, auto_mode, fast_paths_of
+from ..tune.run import _chunk as _run_chunk
+from ..tune.run import _finish as _run_finish
+from ..tune.run import _start as _run_start
+from ..tune.batch import fast_paths_of
 from ..fast_paths import compiler_options
 from ..fast_paths.xla_options import setup_options
 
@@ -39,43 +41,15 @@ def _box(objective):
     return Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
 
 
-def _grad_mode(tuner, dim):
-    if not tuner.needs_grad:
-        return None
-    mode = getattr(tuner, "mode", "reverse")
-    return auto_mode(dim) if mode == "auto" else mode
-
-
 def _start(tuner, objective, key):
-    k_init, k_run = jax.random.split(key)
-    return tuner.init(k_init, _box(objective)), k_run
+    return _run_start(tuner, _box(objective), key, fast_paths_of(objective))
 
 
 def _chunk(tuner, objective, state, k_run, start, n_iters, length):
-    box = _box(objective)
-    mode = _grad_mode(tuner, objective.dim)
-
-    def body(state, j):
-        i = start + j
-
-        def step(state):
-            k_ask, k_tell = jax.random.split(jax.random.fold_in(k_run, i))
-            z, state = tuner.ask(k_ask, state, box)
-            costs, grads = _evaluate(objective, z, 1, mode)
-            state = tuner.tell(k_tell, state, box, z, costs, grads)
-            return state, tuner.best(state)[1]
-
-        def skip(state):
-            return state, jnp.array(jnp.inf, box.lo.dtype)
-
-        return lax.cond(i < n_iters, step, skip, state)
-
-    return lax.scan(body, state, jnp.arange(length))
-
-
-def _finish(tuner, objective, state):
-    best_z, best_j = tuner.best(state)
-    return objective.decode(best_z), best_j
+    """`tune.run`'s own loop on one problem, one device, no progress callback: (state, best)."""
+    state, (best, _, _) = _run_chunk(tuner, objective, _box(objective), state, k_run, start,
+                                      n_iters, length, 1, None)
+    return state, best
 
 
 def tune_many(tuner, objectives: Sequence, keys, n_iters: int, *, devices: Optional[int] = None,
@@ -110,7 +84,7 @@ def tune_many(tuner, objectives: Sequence, keys, n_iters: int, *, devices: Optio
             dyn, state, k_run)
 
     def local_finish(dyn, state):
-        return jax.vmap(lambda d, s: _finish(tuner, eqx.combine(d, static), s))(dyn, state)
+        return jax.vmap(lambda d, s: _run_finish(tuner, eqx.combine(d, static), s))(dyn, state)
 
     if n_devices > 1:
         mesh = Mesh(np.array(jax.devices()[:n_devices]), ("problems",))

@@ -13,8 +13,6 @@ comparison (Tables 3.4.6, 3.5.5) and its ANOVA (Fig 3.15).
 
 from __future__ import annotations
 
-from typing import Optional
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -151,12 +149,3 @@ def anova_groups(rows: list[dict], names) -> dict:
     for n in names:
         groups[n] = [r[f"J_{n}"] for r in rows]
     return groups
-
-
-def predicted(models, levels, params) -> Optional[np.ndarray]:
-    """(L, d) gains the models give at `levels`."""
-    levels = jnp.asarray(levels, dtype=float)
-    if isinstance(models, dict):
-        return np.stack([np.asarray(jax.vmap(lambda l, m=models[g]: m(jnp.atleast_1d(l)))(levels))
-                         for g in params], axis=1)
-    return np.asarray(jax.vmap(models)(levels))
