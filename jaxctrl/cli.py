@@ -235,7 +235,8 @@ def _cmd_simulate(args):
 
 
 def _cmd_compare(args):
-    from . import compare, controllers
+    from . import controllers
+    from .thesis import compare
 
     from .cli_tune import parse_names
 

@@ -94,7 +94,7 @@ _PRINTED_MF = {"primf": "pimf", "dsimf": "dsigmf"}  # the thesis's labels (NOTES
 
 def _thesis_training(preset_tables):
     """{table: {mf: {gain: training error}}} of the thesis's training-error tables."""
-    from .thesis import tables as thesis_tables
+    from .thesis.tables import tables as thesis_tables
 
     out = {}
     for tid in preset_tables or ():
@@ -108,7 +108,7 @@ def _thesis_training(preset_tables):
 
 
 def _thesis_comparison(preset_tables):
-    from .thesis import tables as thesis_tables
+    from .thesis.tables import tables as thesis_tables
 
     for tid in preset_tables or ():
         if tid in ("3.4.6", "3.5.5"):

@@ -194,7 +194,7 @@ def table(results, params) -> str:
 
 
 def add_study_parser(sub):
-    from .tune.study import TABLES
+    from .thesis.study import TABLES
 
     p = sub.add_parser("study", help="re-run the thesis's tuning tables and check its orderings")
     p.add_argument("--tables", default=",".join(TABLES), metavar="A,B",
@@ -210,7 +210,7 @@ def add_study_parser(sub):
 def cmd_study(args, usage_error) -> int:
     import sys
 
-    from .tune import study
+    from .thesis import study
 
     tables = parse_names("--tables", args.tables, list(study.TABLES), "tables", usage_error)
     if args.budget < 15:

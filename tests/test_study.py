@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from jaxctrl.tune import study
+from jaxctrl.thesis import study
 
 
 def _row(**kw):

@@ -1,4 +1,4 @@
-"""The thesis's 43 tables (cell for cell, `data/thesis_tables.json`) and lookups into them.
+"""The thesis's 43 tables (cell for cell, `thesis/thesis_tables.json`) and lookups into them.
 
 Each table: {"title", "columns", "rows": [{"label", "values"}], "notes"}.
 """
@@ -13,7 +13,7 @@ from importlib import resources
 @functools.lru_cache(maxsize=1)
 def tables() -> dict:
     """All thesis tables keyed by number, e.g. tables()["4.8.3"]."""
-    with resources.files("jaxctrl").joinpath("data/thesis_tables.json").open() as fh:
+    with resources.files("jaxctrl").joinpath("thesis/thesis_tables.json").open() as fh:
         return json.load(fh)
 
 

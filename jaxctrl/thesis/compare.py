@@ -18,9 +18,9 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from . import controllers, metrics, scenarios
-from .simulate import simulate
-from .thesis import thesis_values
+from .. import controllers, metrics, scenarios
+from ..simulate import simulate
+from .tables import thesis_values
 
 MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "TV(tau)",
                   "norm2": "||tau||_2"}
@@ -123,7 +123,7 @@ def format_table(result: dict) -> str:
 
 def _published_rows(scenario: str, n: int):
     """The CRLSMC baseline (Tran et al. 2015) exists only as published numbers: show them."""
-    from .thesis import COMPARISON_TABLES, MEASURES, tables
+    from .tables import COMPARISON_TABLES, MEASURES, tables
 
     rows = []
     seen = set()

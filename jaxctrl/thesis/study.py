@@ -30,12 +30,12 @@ import jax
 import numpy as np
 
 from .. import scenarios as _scenarios
-from ..thesis import tables as _thesis_tables
-from .ga import GA
-from .nelder_mead import NelderMead
-from .objective import objective as _objective
-from .pso import PSO
-from .run import run as _run
+from ..tune.ga import GA
+from ..tune.nelder_mead import NelderMead
+from ..tune.objective import objective as _objective
+from ..tune.pso import PSO
+from ..tune.run import run as _run
+from .tables import tables as _thesis_tables
 
 CRITERIA = ("iate", "ise", "iste")
 SINGLE_BOUNDS = {"Kp": (1e-2, 1e4), "Ki": (1e-2, 1e4), "Kd": (1e-1, 2e3), "lam1": (0.1, 100.0),
