@@ -3,7 +3,8 @@
     jaxctrl list plants|scenarios|controllers
     jaxctrl tune [--scenario S --controller C --params a,b --cost iste --tuner pso,ga,...
                   --budget EVALS --seed K --out DIR --checkpoint FILE --resume]  (cli_tune.py)
-    jaxctrl simulate [--scenario NAME] [--controller NAME] [--gain K=V[,V...] ...]
+    jaxctrl simulate [--scenario NAME] [--controller NAME] [--gains default|thesis|generic]
+                     [--gain K=V[,V...] ...]
                      [--t1 T] [--dt DT] [--solver S] [--save-every K] [--out DIR]
 
 `simulate` writes DIR/trajectory.npz, DIR/trajectory.csv, DIR/metrics.json and DIR/trajectory.png
@@ -100,6 +101,13 @@ def _parse_gains(items):
     return gains
 
 
+def add_gain_set_argument(parser):
+    """`--gains default|thesis|generic`: the gain set of the controllers' unset gains."""
+    parser.add_argument("--gains", default="default", choices=["default", "thesis", "generic"],
+                        metavar="SET", help="gain set: default (gains that track on the thesis "
+                        "scenarios), thesis (as printed) or generic")
+
+
 def _build_parser():
     from . import controllers, scenarios
     from ._solvers import solver_names
@@ -113,9 +121,10 @@ def _build_parser():
     sim = sub.add_parser("simulate", help="simulate a controller on a thesis scenario")
     sim.add_argument("--scenario", default="two_link_ch3", choices=scenarios.names(), metavar="NAME",
                      help=f"one of {', '.join(scenarios.names())} (default two_link_ch3)")
-    sim.add_argument("--controller", default="pid", choices=controllers.names(), metavar="NAME",
-                     help=f"one of {', '.join(controllers.names())} (default pid)")
+    sim.add_argument("--controller", default="pidsmcb", choices=controllers.names(), metavar="NAME",
+                     help=f"one of {', '.join(controllers.names())} (default pidsmcb)")
     sim.add_argument("--gain", action="append", metavar="K=V", help="override a gain, e.g. Kp=500 or Kp=500,300")
+    add_gain_set_argument(sim)
     sim.add_argument("--t1", type=float, help="final time [s]")
     sim.add_argument("--dt", type=float, help="step size [s]")
     sim.add_argument("--solver", default="rk4", choices=solver_names(), metavar="S",
@@ -132,6 +141,7 @@ def _build_parser():
     cmp_.add_argument("--substeps", type=int, default=5, metavar="K",
                       help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
+    add_gain_set_argument(cmp_)
     from .cli_tune import add_parser as add_tune_parser
     from .cli_tune import add_study_parser
 
@@ -198,8 +208,8 @@ def _cmd_simulate(args):
     overrides = {k: getattr(args, k) for k in ("t1", "dt") if getattr(args, k) is not None}
     scenario = scenarios.make(args.scenario, **overrides)
     given = _parse_gains(args.gain)
-    controller = controllers.make(args.controller, scenario.plant, **given)
-    gains = {**controllers.defaults(args.controller, scenario.plant), **given}
+    controller = controllers.make(args.controller, scenario.plant, gains=args.gains, **given)
+    gains = {**controllers.defaults(args.controller, scenario.plant, args.gains), **given}
 
     from tqdm import tqdm
 
@@ -242,8 +252,8 @@ def _cmd_compare(args):
 
     names = parse_names("--controllers", args.controllers, controllers.names(), "controllers",
                         _UsageError)
-    compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt,
-                           substeps=args.substeps)  # validates before anything compiles
+    compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt, substeps=args.substeps,
+                           gains=args.gains)  # validates before anything compiles
     from tqdm import tqdm
 
     bar = tqdm(total=100 * len(names), desc="compare", unit="%", delay=2.0, leave=False,
@@ -256,7 +266,8 @@ def _cmd_compare(args):
 
     try:
         result = compare.run_comparison(args.scenario, names, t1=args.t1, dt=args.dt,
-                                        substeps=args.substeps, progress=progress)
+                                        substeps=args.substeps, progress=progress,
+                                        gains=args.gains)
     finally:
         bar.close()
     table = compare.write(result, Path(args.out))

@@ -6,7 +6,9 @@
                  [--checkpoint FILE] [--checkpoint-every K] [--resume]
 
 With no arguments: `pidsmcb` on `two_link_ch3` (Kp, Ki, Kd, K_w, phi shared by both joints,
-ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each. Writes
+ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each, in the
+box [x/10, 10x] around the default gains (jaxctrl's tuned ones, `--gains thesis` for the
+printed ones, whose box holds no gain that rejects the step). Writes
 DIR/result.json (keyed by tuner name), DIR/config.json and DIR/tuning.png (best cost against
 evaluations and against wall-clock time), and prints a table.
 """
@@ -49,6 +51,9 @@ def add_parser(sub, usage_error):
     p.add_argument("--bounds", default=None, metavar="a=LO:HI,...",
                    help="search bounds per parameter (default [x/10, 10x] around the start)")
     p.add_argument("--out", default="results/tune", metavar="DIR")
+    from .cli import add_gain_set_argument
+
+    add_gain_set_argument(p)
     p.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="save tuner state, key and history (one file per tuner: FILE.<tuner>)")
     p.add_argument("--checkpoint-every", type=int, default=5, metavar="K",
@@ -97,7 +102,8 @@ def build_objective(args, usage_error):
                   else ",".join(controllers.gain_names(args.controller)))
     save_every = 10 if scenario.n_steps % 10 == 0 else 1
     return tune.objective(scenario, args.controller, params, cost=args.cost,
-                          bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every)
+                          bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every,
+                          controller_options=dict(gains=args.gains))
 
 
 def make_tuner(name, population):
@@ -170,7 +176,8 @@ def cmd_tune(args, usage_error) -> int:
                                  progress_every=None if args.no_progress else -(-n_iters // 10))
     payload = {name: r.as_dict() for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
-    config = dict(scenario=args.scenario, controller=args.controller, params=list(objective.params),
+    config = dict(scenario=args.scenario, controller=args.controller, gains=args.gains,
+                  params=list(objective.params),
                   cost=args.cost, budget=args.budget, seed=args.seed,
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
                   bounds={p: [float(a), float(b)] for p, a, b in

@@ -59,9 +59,9 @@ def test_scenario_errors(kwargs, match):
 
 def test_controller_registry_and_defaults():
     assert {"zero", "pd", "pid"} <= set(jaxctrl.controllers.names())
-    two = jaxctrl.controllers.make("pid", jaxctrl.plants.make("two_link"))
+    two = jaxctrl.controllers.make("pid", jaxctrl.plants.make("two_link"), gains="thesis")
     np.testing.assert_allclose(two.Kp, [814.9, 380.2])  # Table 3.4.2, ISTE
-    three = jaxctrl.controllers.make("pid", jaxctrl.plants.make("three_link_planar"))
+    three = jaxctrl.controllers.make("pid", jaxctrl.plants.make("three_link_planar"), gains="thesis")
     np.testing.assert_allclose(three.Kd, [745.1, 169.7, 871.2])  # Table 3.5.1, ISTE
     generic = jaxctrl.controllers.make("pid", jaxctrl.plants.make("otdirm"))
     np.testing.assert_allclose(generic.Kp, [300.0] * 3)

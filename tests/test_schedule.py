@@ -13,15 +13,17 @@ from jaxctrl import controllers, networks, schedule, stats, tune
 from jaxctrl.controllers.scheduled import constant_model
 
 SCN = jaxctrl.scenarios.make("two_link_ch3", t1=1.2)  # the step acts from 1 s
+PRINTED = dict(gains="thesis")  # the gain set of the untuned gains
 BOUNDS = {"K_w": (1e3, 1e7), "phi": (1e-2, 10.0)}
 LEVELS = [2.0, 5.0, 9.0]
 PSO = tune.PSO(n_particles=6)
 
 
 @pytest.fixture(scope="module")
-def small_dataset():
+def small_dataset():  # Table 3.4.5's printed PID gains fixed, as the thesis's data set
     return schedule.dataset(SCN, "pidsmcb", ["K_w", "phi"], LEVELS, test_levels=[7.55],
-                            tuner=PSO, n_iters=3, seed=3, bounds=BOUNDS, progress=False)
+                            tuner=PSO, n_iters=3, seed=3, bounds=BOUNDS, progress=False,
+                            controller_options=PRINTED)
 
 
 def test_the_batched_data_set_equals_per_level_tunings(small_dataset):
@@ -29,7 +31,8 @@ def test_the_batched_data_set_equals_per_level_tunings(small_dataset):
     assert ds.levels.tolist() == [2.0, 5.0, 7.55, 9.0] and ds.test.tolist() == [False, False, True, False]
     keys = jax.random.split(jax.random.key(3), 4)
     for i, level in list(enumerate(ds.levels))[1:3]:
-        obj = schedule.objective_at(SCN, "pidsmcb", ["K_w", "phi"], level, bounds=BOUNDS)
+        obj = schedule.objective_at(SCN, "pidsmcb", ["K_w", "phi"], level, bounds=BOUNDS,
+                                    controller_options=PRINTED)
         one = tune.run(PSO, obj, keys[i], 3, devices=1, progress=False)
         np.testing.assert_allclose(ds.gains[i], one.best_theta, rtol=1e-9)
         # the same gains; the cost agrees to the rollout's sensitivity to operation order (a
@@ -63,12 +66,13 @@ def test_an_interrupted_data_set_resumes_from_the_levels_done(small_dataset, tmp
     with pytest.raises(KeyboardInterrupt):
         schedule.dataset(SCN, "pidsmcb", ["K_w", "phi"], LEVELS, test_levels=[7.55], tuner=PSO,
                          n_iters=3, seed=3, bounds=BOUNDS, block_size=2, checkpoint=path,
-                         progress=interrupt)
+                         progress=interrupt, controller_options=PRINTED)
     assert len(json.load(open(path))["rows"]) == 2
     resumed_calls = []
     ds = schedule.dataset(SCN, "pidsmcb", ["K_w", "phi"], LEVELS, test_levels=[7.55], tuner=PSO,
                           n_iters=3, seed=3, bounds=BOUNDS, block_size=2, checkpoint=path,
-                          resume=True, progress=lambda *a: resumed_calls.append(a[0]))
+                          resume=True, progress=lambda *a: resumed_calls.append(a[0]),
+                          controller_options=PRINTED)
     assert min(resumed_calls) == 2  # the first block was not tuned again
     np.testing.assert_allclose(ds.gains, small_dataset.gains, rtol=1e-9)
     with pytest.raises(ValueError, match="different data set"):
@@ -87,7 +91,7 @@ def test_a_scheduled_controller_is_its_base_law_at_the_models_gains(small_datase
     gains = np.asarray(ctrl.scheduled_gains())
     expected = [float(models[g](jnp.array([6.0]))) for g in ("K_w", "phi")]
     np.testing.assert_allclose(gains, np.maximum(expected, 1e-6), rtol=1e-12)
-    base = controllers.make("pidsmcb", SCN.plant, K_w=gains[0], phi=gains[1])
+    base = controllers.make("pidsmcb", SCN.plant, gains="thesis", K_w=gains[0], phi=gains[1])
     # one evaluation of the law at random states: the same torque and state derivative
     rng = np.random.default_rng(0)
     ref = SCN.reference(0.3)
@@ -136,7 +140,7 @@ def test_scheduled_controller_under_jit_vmap_grad(small_dataset):
 
 
 def test_scheduled_validation():
-    base = controllers.make("pidsmcb", SCN.plant)
+    base = controllers.make("pidsmcb", SCN.plant, gains="thesis")
     with pytest.raises(ValueError, match="2 models for 1 gains"):
         controllers.Scheduled(base, (constant_model(1.0), constant_model(2.0)), ["K_w"])
     with pytest.raises(ValueError, match="unknown gain 'K'"):

@@ -44,3 +44,17 @@ def test_energy_conserved_over_30s_otdirm():
 def jax_energy(plant, traj):
     import jax
     return jax.vmap(plant.energy)(traj.q, traj.qd)
+
+
+@pytest.mark.slow
+def test_tune_with_no_arguments_reaches_a_controller_that_tracks(tmp_path):
+    """The README's first command: every tuner ends below ISTE 1e-4 on the default 3 s."""
+    import json
+
+    from jaxctrl.cli import main
+
+    assert main(["tune", "--no-progress", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    assert set(result) == {"pso", "ga", "nelder_mead", "gradient"}
+    for name, r in result.items():
+        assert r["best_cost"] <= 1e-4, (name, r["best_cost"])

@@ -17,12 +17,12 @@ CASES = {
     "ibsmc": ("otdirm_ch4", dict(t1=5.0), 1e-2),
     "tsmc": ("otdirm_ch5", dict(t1=3.0), 2e-3),
     "btsmc": ("otdirm_ch5", dict(t1=3.0), 1e-4),
-    "ibtsmc": ("otdirm_ch5", dict(t1=5.0), 0.15),
-    # The thesis's Ch 3 gains cannot reject the 800 N m (10 %) step of two_link_ch3 (their
-    # switching authority is K_w or K_w / K_d rad/s^2 against ~1000 rad/s^2): tested at the
-    # disturbance level they do reject, 1 % for SMCB and 0.01 % for PIDSMCB.
-    "smcb": ("two_link_ch3", dict(t1=5.0, disturbance_percent=1.0), 1e-3),
-    "pidsmcb": ("two_link_ch3", dict(t1=5.0, disturbance_percent=0.01), 1e-3),
+    "ibtsmc": ("otdirm_ch5", dict(t1=5.0), 1e-3),  # jaxctrl's tuned gains (printed: 0.064 rad)
+    # on two_link_ch3 at the printed 10 % (800 N m) step the printed Ch 3 gains do not track
+    # (their switching authority is K_w or K_w / K_d rad/s^2 against ~1000 rad/s^2): the
+    # defaults are jaxctrl's tuned gains (tests/test_defaults.py)
+    "smcb": ("two_link_ch3", dict(t1=5.0), 1e-3),
+    "pidsmcb": ("two_link_ch3", dict(t1=5.0), 1e-4),
 }
 
 

@@ -76,7 +76,7 @@ def test_per_joint_addresses_and_fixed_gains():
     obj = tune.objective(SCN, "pid", ["Kp[1]"], gains={"Ki": 0.0})
     ctrl = obj.controller_for(jnp.array([321.0]))
     default = jaxctrl.controllers.defaults("pid", SCN.plant)
-    np.testing.assert_allclose(ctrl.Kp, [default["Kp"][0], 321.0])
+    np.testing.assert_allclose(ctrl.Kp, [np.broadcast_to(default["Kp"], (2,))[0], 321.0])
     np.testing.assert_allclose(ctrl.Ki, [0.0, 0.0])
 
 

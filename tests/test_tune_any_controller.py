@@ -49,7 +49,7 @@ def test_names_and_selectors_reach_the_same_leaves():
     theta = jnp.array([500.0, 700.0])
     a = by_name.controller_for(theta)
     np.testing.assert_allclose(a.surface.Kp, [500.0, 500.0])
-    np.testing.assert_allclose(a.K_w, [992.9, 700.0])
+    np.testing.assert_allclose(a.K_w, [jaxctrl.controllers.defaults("pidsmcb", SCN.plant)["K_w"], 700.0])
     # the selector tunes every element of the leaf on its own
     b = by_selector.controller_for(jnp.array([500.0, 600.0, 700.0]))
     np.testing.assert_allclose(b.surface.Kp, [500.0, 600.0])

@@ -1,7 +1,11 @@
-"""The registered controllers: gains, thesis defaults and builders (see each class's docstring).
+"""The registered controllers: gains, printed gains and builders (see each class's docstring).
 
-Thesis defaults by plant (the plant the thesis tuned the controller on):
-- pid: Table 3.4.2 (two_link), Table 3.5.1 (three_link_planar), ISTE, 10 % disturbance.
+Printed (thesis) gains by plant (the plant the thesis tuned the controller on), `gains="thesis"`;
+where they do not track on their scenario the default is jaxctrl's own tuning
+(`data/tuned_gains.json`, `_tuned.py`):
+- pd: Table 2.7.1 (single link, ISTE column: Kp = 0.015, Kd = 15.82).
+- pid: Table 2.7.2 (single link, ISTE), Table 3.4.2 (two_link), Table 3.5.1 (three_link_planar),
+  ISTE, 10 % disturbance.
 - smc: §4.5 on the OTDIRM (K_w = 931.51, lambda = 156, phi = 0.1); Tables 3.4.3 / 3.5.2 (10 %) on
   the 2- and 3-DOF arms (K_w = 315.7, lambda = 9.25, phi = 1: the tanh(s) of (2.23)).
 - smcb: Tables 3.4.4 / 3.5.3 (10 %): K_w = 589.03, lambda = 870.44, phi = 0.0842.
@@ -29,6 +33,7 @@ from .surfaces import (BacksteppingSurface, BacksteppingTerminalSurface,
 from .switching import SWITCHING
 
 _OTDIRM = ("otdirm", "otdirm_published")
+_SINGLE = ("single_link_rigid", "single_link_flexible")
 
 
 def _for(plants, gains):
@@ -86,11 +91,13 @@ CATALOGUE: dict[str, ControllerSpec] = {
     "zero": ControllerSpec(gains=(), build=lambda m, g, o: Zero(model=m), generic={}),
     "pd": ControllerSpec(
         gains=("Kp", "Kd"), generic=dict(Kp=100.0, Kd=20.0),
+        thesis=_for(_SINGLE, dict(Kp=0.015, Kd=15.82)),
         options=dict(disturbance_feedforward=None),
         build=lambda m, g, o: PD(model=m, disturbance_feedforward=o["disturbance_feedforward"], **g)),
     "pid": ControllerSpec(
         gains=("Kp", "Ki", "Kd"), generic=dict(Kp=300.0, Ki=1000.0, Kd=30.0),
-        thesis={"two_link": dict(Kp=[814.9, 380.2], Ki=[631.5, 427.6], Kd=[745.1, 169.7]),
+        thesis={**_for(_SINGLE, dict(Kp=0.634, Ki=0.434, Kd=16.3)),
+                "two_link": dict(Kp=[814.9, 380.2], Ki=[631.5, 427.6], Kd=[745.1, 169.7]),
                 "three_link_planar": dict(Kp=[627.3, 380.2, 516.2], Ki=[631.5, 427.6, 520.4],
                                           Kd=[745.1, 169.7, 871.2])},
         options=dict(disturbance_feedforward=None), nonnegative=("Ki",),
@@ -110,8 +117,7 @@ CATALOGUE: dict[str, ControllerSpec] = {
         gains=("lam1", "K_w", "phi"), generic=dict(lam1=10.0, K_w=50.0, phi=0.05),
         thesis={**_for(_OTDIRM, dict(lam1=60.0, K_w=540.0, phi=0.004)),
                 "two_link_lab": dict(lam1=6.5042, K_w=1.0, phi=0.322),
-                **_for(("single_link_rigid", "single_link_flexible"),
-                       dict(lam1=4.32, K_w=257.25, phi=0.033))},
+                **_for(_SINGLE, dict(lam1=4.32, K_w=257.25, phi=0.033))},
         options=_SW, choices=_SW_CHOICE,
         build=_smc_builder(lambda g, o: BacksteppingSurface(lam1=g["lam1"]), "bsmc")),
     "pidsmcb": ControllerSpec(
@@ -165,7 +171,11 @@ _NN_OPTIONS = dict(switching="tanh", include_tau0=False, adapt=True, neurons=7)
 # phi_twice=False: the printed s_hat = s / phi then tanh(s_hat / phi) (4.40), (4.43) gives a loop
 # gain ~ K_w / phi^2 (6e4 per s with BSMC's phi = 0.004) that the 1e-4 s grid cannot resolve
 # (the rollout diverges); `phi_twice=True` selects the printed form (NOTES item 4).
-_NNAO_OPTIONS = dict(_NN_OPTIONS, observer_form="realisable", phi_twice=False, observer_neurons=7)
+# law_form="printed": (4.43) and its twins, tau = Lambda3 s_hat + K tanh(s_hat / phi) + W^T sigma(X_hat)
+# with s_hat = s / phi and X_hat from p_hat (4.41); the default is the NN law of the full-state
+# variant fed q_hat, q_hat_dot (k1 s, s divided by phi once, X_hat from q_hat_dot (4.23)).
+_NNAO_OPTIONS = dict(_NN_OPTIONS, observer_form="realisable", phi_twice=False, observer_neurons=7,
+                     law_form="jaxctrl")
 
 _SURFACES = {
     "smc": (lambda g, o: LinearSurface(lam=g["lam"]), ("lam",)),
@@ -179,12 +189,13 @@ _SURFACES = {
 }
 
 
-def _neural_law(model, surface, g, o, phi_twice):
+def _neural_law(model, surface, g, o, phi_twice, printed=False):
     n = model.n_dof
     return NeuralSlidingModeController(
         model=model, surface=surface, network=RBFLayer.diagonal_grid(5 * n, m=o["neurons"]),
-        K_w=g["K_w"], phi=g["phi"], k1=g["k1"], B=g["B"], switching=o["switching"],
-        include_tau0=o["include_tau0"], adapt=o["adapt"], phi_twice=phi_twice)
+        K_w=g["K_w"], phi=g["phi"], k1=g["Lambda3"] if printed else g["k1"], B=g["B"],
+        switching=o["switching"], include_tau0=o["include_tau0"], adapt=o["adapt"],
+        phi_twice=phi_twice or printed, network_velocity="p_hat" if printed else "qd")
 
 
 def _neural_builder(base):
@@ -203,7 +214,8 @@ def _observer_builder(base):
     def build(model, g, o):
         if base.endswith("tsmc"):
             _terminal_ratio("nnao" + base, g)
-        law = _neural_law(model, surface_fn(g, {**_PINV, **o}), g, o, phi_twice=o["phi_twice"])
+        law = _neural_law(model, surface_fn(g, {**_PINV, **o}), g, o, phi_twice=o["phi_twice"],
+                          printed=o["law_form"] == "printed")
         n = model.n_dof
         observer = NNAO(model=model, network=RBFLayer.diagonal_grid(2 * n, m=o["observer_neurons"]),
                         Lambda1=g["Lambda1"], Lambda3=g["Lambda3"], B_o=g["B_o"],
@@ -231,7 +243,8 @@ def _variant_specs():
             gains=(*law_gains, "k1", "B", *_NNAO), generic=generic | _NNAO,
             thesis={plant: gains | _NNAO for plant, gains in thesis.items()},
             options=dict(_NNAO_OPTIONS, **({"surface": "nonsingular"} if base == "tsmc" else {})),
-            choices=dict(choices, observer_form=("realisable", "printed")),
+            choices=dict(choices, observer_form=("realisable", "printed"),
+                         law_form=("jaxctrl", "printed")),
             build=_observer_builder(base))
     return specs
 
@@ -243,3 +256,18 @@ CATALOGUE.update(_variant_specs())
 from ._scheduled_catalogue import scheduled_specs  # noqa: E402  (needs the bases above)
 
 CATALOGUE.update(scheduled_specs(CATALOGUE))
+
+
+# --- gains jaxctrl tuned where the printed ones do not track (data/tuned_gains.json) ---------
+def _with_tuned_gains():
+    import dataclasses
+
+    from . import _tuned
+
+    for name, spec in CATALOGUE.items():
+        tuned = _tuned.gains_by_plant(name)
+        if tuned:
+            CATALOGUE[name] = dataclasses.replace(spec, tuned=tuned)
+
+
+_with_tuned_gains()

@@ -1,8 +1,16 @@
-"""Controller specifications: tunable gains, thesis defaults per plant, options, builder.
+"""Controller specifications: tunable gains, default gain sets per plant, options, builder.
 
-`make(name, plant, **kwargs)` splits kwargs into gains (per joint; a scalar broadcasts) and
-options (static choices such as the switching function), validates both before anything is
-traced, and builds the controller on the plant's nominal model.
+`make(name, plant, gains=..., **kwargs)` splits kwargs into gains (per joint; a scalar
+broadcasts) and options (static choices such as the switching function), validates both before
+anything is traced, and builds the controller on the plant's nominal model.
+
+Gain sets (`gains=`):
+- "default": the gains jaxctrl tuned itself on the thesis scenario where the printed ones do
+  not track there (`data/tuned_gains.json`, with the command that produced them), else the
+  printed ones, else the generic ones;
+- "thesis": the gains the thesis prints for this controller on this plant (an error where it
+  prints none);
+- "generic": the documented generic defaults (they stabilise every plant without disturbance).
 """
 
 from __future__ import annotations
@@ -26,17 +34,34 @@ class ControllerSpec:
     options: dict = dataclasses.field(default_factory=dict)  # option -> default
     choices: dict = dataclasses.field(default_factory=dict)  # option -> allowed values
     nonnegative: tuple[str, ...] = ()  # gains allowed to be 0
+    tuned: dict = dataclasses.field(default_factory=dict)  # plant name -> gains jaxctrl tuned
     doc: str = ""
 
-    def defaults_for(self, plant) -> dict:
-        return dict(self.thesis.get(getattr(plant, "name", ""), self.generic))
+    def defaults_for(self, plant, gains: str = "default", owner: str = "controller") -> dict:
+        """The gain set `gains` ("default", "thesis", "generic") for this plant."""
+        check_choice(owner, "gains", gains, GAIN_SETS)
+        plant_name = getattr(plant, "name", "")
+        if gains == "generic":
+            return dict(self.generic)
+        if gains == "thesis":
+            if plant_name not in self.thesis:
+                raise ValueError(f"{owner}: parameter 'gains': the thesis prints no gains for "
+                                 f"plant {plant_name!r}; it prints them for "
+                                 f"{sorted(self.thesis) or 'no plant'} (use gains='default' "
+                                 "or 'generic')")
+            return dict(self.thesis[plant_name])
+        printed = self.thesis.get(plant_name, self.generic)
+        return {**printed, **self.tuned.get(plant_name, {})}
 
 
-def build(name: str, spec: ControllerSpec, plant, kwargs: dict):
+GAIN_SETS = ("default", "thesis", "generic")
+
+
+def build(name: str, spec: ControllerSpec, plant, kwargs: dict, gains: str = "default"):
     owner = f"controller {name!r}"
     check_unknown(owner, kwargs, (*spec.gains, *spec.options))
     n = plant.n_dof
-    defaults = spec.defaults_for(plant)
+    defaults = spec.defaults_for(plant, gains, owner)
     gains = {}
     for gain in spec.gains:
         value = per_joint(owner, gain, kwargs.get(gain, defaults[gain]), n)

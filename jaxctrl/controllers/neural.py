@@ -15,6 +15,11 @@ freezes the weights (the comparison the tests make). The theorems need k1 > 2.
 
 `phi_twice=True` divides the surface by phi before it enters the law, s_hat = s / phi, and
 then uses f(s_hat / phi): the printed observer-based laws (4.40), (4.43) (NOTES item 4).
+`network_velocity="p_hat"` builds X_hat from the observer's p_hat (4.41) where the measurement
+is an observer `Estimate` (the default uses the velocity the surface uses, q_hat_dot (4.23)).
+The printed observer-based laws (4.43), (4.80), (4.149), (5.38), (5.97), (5.154),
+tau = Lambda3 s_hat + K tanh(s_hat / phi) + W^T sigma(X_hat), are this law with k1 = Lambda3,
+`phi_twice=True` and `network_velocity="p_hat"` (the catalogue's `law_form="printed"`).
 
 Choices the thesis leaves open (fields, defaults in the catalogue): k1 = 10, B = 50,
 the RBF basis (7 neurons on the diagonal of [-1.5, 1.5]^(5n), width sqrt(5n)), initial W = 0.
@@ -53,10 +58,14 @@ class NeuralSlidingModeController(AbstractController):
     include_tau0: bool = eqx.field(static=True, default=False)
     adapt: bool = eqx.field(static=True, default=True)
     phi_twice: bool = eqx.field(static=True, default=False)
+    network_velocity: str = eqx.field(static=True, default="qd")
     reaching_sign: float = eqx.field(static=True, default=1.0)
 
     def __check_init__(self):
         check_switching(self.switching)
+        if self.network_velocity not in ("qd", "p_hat"):
+            raise ValueError("NeuralSlidingModeController: parameter 'network_velocity' must be "
+                             f"'qd' or 'p_hat', got {self.network_velocity!r}")
 
     def init(self, scenario):
         dtype = jnp.result_type(scenario.q0)
@@ -70,7 +79,10 @@ class NeuralSlidingModeController(AbstractController):
         ed = reference.qd - measurement.qd
         terms = self.surface(e, ed, z)
         s = terms.s / self.phi if self.phi_twice else terms.s
-        sigma = self.network(network_input(reference, measurement.q, measurement.qd))
+        velocity = measurement.qd
+        if self.network_velocity == "p_hat" and hasattr(measurement, "p_hat"):
+            velocity = measurement.p_hat
+        sigma = self.network(network_input(reference, measurement.q, velocity))
         return e, terms, s, sigma, weights
 
     def _torques(self, measurement, reference, state):

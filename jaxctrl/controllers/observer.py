@@ -23,6 +23,8 @@ of the measurement; its state is (observer state, controller state).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import equinox as eqx
 import jax.numpy as jnp
 
@@ -30,6 +32,15 @@ from .._custom_types import Array
 from ..networks import RBFLayer
 from ..plants import AbstractManipulator
 from ._base import AbstractController, Measurement
+
+
+class Estimate(NamedTuple):
+    """What an observed controller sees: q_hat, q_hat_dot = p_hat + Lambda1 q_tilde (4.23) as
+    the measurement (q, qd), and the velocity estimate p_hat itself ((4.41) builds X_hat from it)."""
+
+    q: Array
+    qd: Array
+    p_hat: Array
 
 
 class NNAO(eqx.Module):
@@ -59,10 +70,10 @@ class NNAO(eqx.Module):
         # starts at the measured position, at rest, with the filter settled on q_tilde = 0
         return (scenario.q0, jnp.zeros(n, dtype=dtype), weights, jnp.zeros(n, dtype=dtype))
 
-    def estimate(self, q, state) -> Measurement:
-        """(q_hat, q_hat_dot) with q_hat_dot = p_hat + Lambda1 q_tilde (4.23)."""
+    def estimate(self, q, state) -> Estimate:
+        """(q_hat, q_hat_dot, p_hat) with q_hat_dot = p_hat + Lambda1 q_tilde (4.23)."""
         q_hat, p_hat, _, _ = state
-        return Measurement(q_hat, p_hat + self.Lambda1 * (q - q_hat))
+        return Estimate(q_hat, p_hat + self.Lambda1 * (q - q_hat), p_hat)
 
     def _velocity_error_terms(self, measurement: Measurement, state):
         """(q_tilde_dot, p_tilde) as the chosen form computes them."""

@@ -157,8 +157,10 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
                   for l in all_levels]
     dim = objectives[0].dim
     keys = jax.random.split(jax.random.key(int(seed)), n_levels)
+    gain_set = dict(options.get("controller_options") or {}).get("gains", "default")
     fixed = {g: np.asarray(v).tolist() for g, v in
-             {**_controllers.defaults(controller, scenario.plant), **dict(options.get("gains") or {})}.items()
+             {**_controllers.defaults(controller, scenario.plant, gain_set),
+              **dict(options.get("gains") or {})}.items()
              if g not in params}
     from .. import __version__
 
@@ -234,6 +236,7 @@ _CH3_BOUNDS = {"K_w": (1e3, 1e7), "phi": (1e-2, 10.0)}
 # Ch 2: [x/10, 10x] around Table 2.7.4's BSMC gains pins lambda1 at its upper bound (43.2)
 _CH2_BOUNDS = {"lam1": (0.1, 1000.0), "phi": (1e-3, 1.0), "K_w": (1.0, 1e5)}
 
+_PRINTED = dict(controller_options=dict(gains="thesis"))  # Tables 3.4.5 / 3.5.4's PID gains
 THESIS_DATASETS = {
     "chapter2": dict(scenario="single_link_ch2", controller="bsmc", params=("lam1", "phi", "K_w"),
                      levels=tuple(np.linspace(0.0, 50.0, 50).round(6)), test_levels=(),
@@ -241,10 +244,11 @@ THESIS_DATASETS = {
                      tables=("2.6.1",)),
     "chapter3": dict(scenario="two_link_ch3", controller="pidsmcb", params=("K_w", "phi"),
                      levels=tuple(np.linspace(0.0, 11.0, 110).round(6)), test_levels=_CH3_TEST,
-                     bounds=_CH3_BOUNDS, tables=("3.3.1", "3.4.6")),
+                     bounds=_CH3_BOUNDS, options=_PRINTED, tables=("3.3.1", "3.4.6")),
     "chapter3_three_link": dict(scenario="three_link_ch3", controller="pidsmcb", params=("K_w", "phi"),
                                 levels=tuple(np.linspace(0.0, 11.0, 110).round(6)),
-                                test_levels=_CH3_TEST, bounds=_CH3_BOUNDS, tables=("3.5.5",)),
+                                test_levels=_CH3_TEST, bounds=_CH3_BOUNDS, options=_PRINTED,
+                                tables=("3.5.5",)),
 }
 """The thesis's three data sets: Ch 2 (BSMC, 10 % parameter uncertainty, 50 levels over
 0..50 %), Ch 3 on the 2-DOF and the 3-DOF arms (PIDSMCB, Tables 3.4.5 / 3.5.4 PID gains fixed,

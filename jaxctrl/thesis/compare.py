@@ -19,6 +19,8 @@ import jax
 import numpy as np
 
 from .. import controllers, metrics, scenarios
+from .._validation import check_choice
+from ..controllers._registry import GAIN_SETS
 from ..simulate import simulate
 from .tables import thesis_values
 
@@ -27,7 +29,7 @@ MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "T
 
 
 def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, substeps=5,
-                   progress=None, devices=None) -> dict:
+                   progress=None, devices=None, gains="default") -> dict:
     """Simulate each controller on the scenario; return measures and thesis values.
 
     The loop is integrated at dt / substeps and sampled every dt: the thesis's boundary layers
@@ -40,6 +42,7 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
     several devices they compile and run side by side. (A rollout that reports progress runs
     on the thread that dispatched it, so one thread for all would run them one by one.)
     progress: a function (controller name, completed fraction), or None.
+    gains: the controllers' gain set ("default", "thesis": as printed, "generic").
     """
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"compare: parameter 'substeps' must be an integer >= 1, got {substeps!r}")
@@ -47,7 +50,9 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
     result = {"scenario": scenario_name, "t1": t1, "dt": dt, "substeps": substeps, "controllers": {}}
     devices = list(jax.devices()) if devices is None else list(devices)
     start = time.perf_counter()
-    built = {name: controllers.make(name, scn.plant) for name in controller_names}
+    built = {name: controllers.make(name, scn.plant, gains=gains) for name in controller_names}
+    check_choice("compare", "gains", gains, GAIN_SETS)
+    result["gains"] = gains
 
     def rollout(name, device):
         # the scenario and the controller on one device: the rollout runs there

@@ -1,0 +1,133 @@
+"""Default gains that track: tune, with `jaxctrl tune`, every controller whose printed gains do
+not track on a thesis scenario it is used in, and write `jaxctrl/data/tuned_gains.json`.
+
+    python -m jaxctrl.thesis.defaults [--only smc@two_link_ch3,...] [--check]
+
+Each entry of `PLAN` is one `jaxctrl tune` command (PSO, ISTE over the scenario's whole 5 s with
+the printed 10 % step at 1 s, the untuned gains at their printed values: `--gains thesis`);
+its best gains are kept when they track (tail RMS error over the last 20 % below `TRACKS`)
+and recorded with the command, its cost and the tail error with the printed gains beside.
+`--check` re-simulates the shipped gains and prints their tail errors without tuning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+TRACKS = 1e-2  # rad (m for the OTDIRM's prismatic joint): tail RMS error of "tracks"
+
+_ARM_PID = "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4"
+# (controller, scenario, params, bounds, population, iterations)
+PLAN = [
+    ("pd", "single_link_ch2", "Kp,Kd", "Kp=0.01:1e5,Kd=0.1:1e4", 30, 40),
+    ("pid", "single_link_ch2", "Kp,Ki,Kd", "Kp=0.01:1e5,Ki=0:1e5,Kd=0.1:1e4", 30, 40),
+    ("bsmc", "single_link_ch2", "lam1,K_w,phi", "lam1=0.1:1000,K_w=1:1e5,phi=1e-3:1", 30, 40),
+    ("pid", "two_link_ch3", "Kp,Ki,Kd", _ARM_PID, 30, 40),
+    ("smc", "two_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("smcb", "two_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("pidsmcb", "two_link_ch3", "Kp,Ki,Kd,K_w,phi", _ARM_PID + ",K_w=1:1e7,phi=1e-3:10", 30, 40),
+    ("pid", "three_link_ch3", "Kp,Ki,Kd", _ARM_PID, 30, 40),
+    ("smc", "three_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("smcb", "three_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("pidsmcb", "three_link_ch3", "Kp,Ki,Kd,K_w,phi", _ARM_PID + ",K_w=1:1e7,phi=1e-3:10", 30, 40),
+    ("bsmc", "two_link_lab", "lam1,K_w,phi", "lam1=0.1:200,K_w=0.1:1e3,phi=1e-3:1", 30, 40),
+    ("ibtsmc", "otdirm_ch5", "lam1,lam2,lam3,K_w,phi",
+     "lam1=10:3000,lam2=1:1000,lam3=1:3000,K_w=10:1e4,phi=1e-3:1", 20, 25),
+]
+
+
+def tune_command(controller, scenario, params, bounds, population, iterations, out) -> list[str]:
+    """The `jaxctrl tune` argv of one plan entry."""
+    return ["tune", "--scenario", scenario, "--controller", controller, "--params", params,
+            "--bounds", bounds, "--tuner", "pso", "--population", str(population),
+            "--budget", str(population * iterations), "--t1", "5", "--cost", "iste",
+            "--gains", "thesis", "--seed", "0", "--no-progress", "--out", str(out)]
+
+
+def tail_rms(scenario_name, controller, gains="default", **given):
+    """Tail RMS error per joint (last 20 % of the scenario's default horizon)."""
+    from .. import controllers, scenarios
+    from ..simulate import simulate
+
+    scn = scenarios.make(scenario_name)
+    ctrl = controllers.make(controller, scn.plant, gains=gains, **given)
+    traj = simulate(scn, ctrl, save_every=10)
+    e = np.asarray(traj.error)
+    if int(traj.status) != 0 or not np.all(np.isfinite(e)):
+        return [float("inf")] * e.shape[1]
+    tail = e[int(0.8 * len(e)):]
+    return np.sqrt(np.mean(tail**2, axis=0)).tolist()
+
+
+def _data_path() -> Path:
+    return Path(__file__).resolve().parents[1] / "data" / "tuned_gains.json"
+
+
+def _plant_of(scenario_name):
+    from .. import scenarios
+
+    return scenarios.make(scenario_name, t1=0.01).plant.name
+
+
+def run(only=None, path=None) -> dict:
+    """Run the plan (or the entries `only`, "controller@scenario"), merge into the data file."""
+    from ..cli import main
+
+    path = _data_path() if path is None else Path(path)
+    data = json.loads(path.read_text()) if path.is_file() else {"controllers": {}}
+    data["about"] = ("Default gains jaxctrl tuned where the printed ones do not track on the "
+                     "thesis scenario (written by `python -m jaxctrl.thesis.defaults`).")
+    for controller, scenario, params, bounds, population, iterations in PLAN:
+        if only and f"{controller}@{scenario}" not in only:
+            continue
+        start = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            argv = tune_command(controller, scenario, params, bounds, population, iterations, tmp)
+            if main(argv) != 0:
+                raise RuntimeError(f"jaxctrl {' '.join(argv)} failed")
+            result = json.loads((Path(tmp) / "result.json").read_text())["pso"]
+        best = {k: float(v) for k, v in result["best_params"].items()}
+        tuned = tail_rms(scenario, controller, gains="thesis", **best)
+        printed = tail_rms(scenario, controller, gains="thesis")
+        argv[-1] = "DIR"
+        record = dict(gains=best, scenario=scenario, command="jaxctrl " + " ".join(argv),
+                      cost="iste", best_cost=float(result["best_cost"]), tail_rms=tuned,
+                      printed_tail_rms=printed, tracks=bool(max(tuned) < TRACKS),
+                      seconds=round(time.perf_counter() - start, 1))
+        print(f"{controller}@{scenario}: ISTE {record['best_cost']:.3g}, tail RMS "
+              f"{max(tuned):.3g} (printed {max(printed):.3g}) {best}", flush=True)
+        data["controllers"].setdefault(controller, {})[_plant_of(scenario)] = record
+        path.write_text(json.dumps(data, indent=1) + "\n")  # after every entry: resumable
+    return data
+
+
+def check() -> list[tuple]:
+    """(controller, scenario, tail RMS with the shipped defaults) for every plan entry."""
+    rows = []
+    for controller, scenario, *_ in PLAN:
+        rows.append((controller, scenario, max(tail_rms(scenario, controller))))
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m jaxctrl.thesis.defaults")
+    parser.add_argument("--only", default=None, help="comma list of controller@scenario")
+    parser.add_argument("--check", action="store_true", help="only re-simulate the shipped gains")
+    args = parser.parse_args(argv)
+    if args.check:
+        for controller, scenario, tail in check():
+            print(f"{controller:10s} {scenario:16s} tail RMS {tail:.3g}")
+        return 0
+    run(None if args.only is None else args.only.split(","))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
