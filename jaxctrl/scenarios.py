@@ -21,6 +21,13 @@ visible; the 3-DOF arm uses the 2-DOF arm's 8000 N m maximum torque (its tables 
 ones). The OTDIRM scenarios keep the thesis's 1e-4 s step because the thesis's SMC gains
 (K_w / phi ~ 1e4 to 1e5 per s) need it with RK4.
 
+A digital implementation (`jaxctrl.digital`: the controller sampled with zero-order hold,
+encoder quantisation, position noise, torque saturation) on any scenario, e.g. §4.8.2's
+laboratory arm before it is built: `make("two_link_lab", sample_rate=1000.0,
+quantisation=jaxctrl.digital.RMCS_220X_RESOLUTION, torque_limit=2.0, noise=1e-4, noise_seed=0)`
+(Hz; rad per count; N m; rad standard deviation). Each is off (None) by default; the sample
+period must be a whole number of steps dt.
+
 Overrides: `disturbance` (None or False for none, an AbstractDisturbance, or a function of t),
 `disturbance_percent` (step scenarios), `friction` (False: frictionless, True: thesis default,
 or a `jaxctrl.Friction`), `t1`, `dt`, `q0`, `qd0`, `plant` (a plant or a plant name),
@@ -33,6 +40,7 @@ import math
 from typing import Callable, Optional
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -48,6 +56,29 @@ from .disturbances import (
 from .references import AbstractReference, Sinusoids, Step
 
 
+class Sampling(eqx.Module):
+    """What a digital implementation adds to a scenario (None: that effect is absent); see
+    `jaxctrl.digital` for the loop it gives."""
+
+    sample_rate: Optional[float] = eqx.field(static=True, default=None)  # Hz; None: every step
+    quantisation: Optional[Array] = None  # rad (m for prismatic joints) per encoder count
+    torque_limit: Optional[Array] = None  # N m, per joint or shared
+    noise: Optional[Array] = None  # standard deviation of the position noise, rad
+    key: Optional[Array] = None  # the noise's PRNG key (raw, jax.random.PRNGKey)
+
+    def period_steps(self, dt: float, owner: str = "scenario") -> int:
+        """Steps of size dt per sample (the sample period must be a whole number of steps)."""
+        if self.sample_rate is None:
+            return 1
+        steps = 1.0 / (self.sample_rate * dt)
+        k = int(round(steps))
+        if k < 1 or abs(steps - k) > 1e-6 * steps:
+            raise ValueError(f"{owner}: parameter 'sample_rate' must make the sample period "
+                             f"1 / sample_rate a whole number (>= 1) of steps dt = {dt:g} s, got "
+                             f"sample_rate = {self.sample_rate:g} Hz ({steps:g} steps)")
+        return k
+
+
 class Scenario(eqx.Module):
     """One closed-loop experiment: plant, reference, disturbance, x0 and time grid."""
 
@@ -61,6 +92,7 @@ class Scenario(eqx.Module):
     t0: float = eqx.field(static=True, default=0.0)
     name: str = eqx.field(static=True, default="custom")
     max_torque: Optional[float] = eqx.field(static=True, default=None)
+    sampling: Optional[Sampling] = None  # a digital controller's sampling (jaxctrl.digital)
 
     def __check_init__(self):
         n = self.plant.n_dof
@@ -140,7 +172,9 @@ _REGISTRY: dict[str, Callable[[], dict]] = {
 }
 
 _OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0", "qd0",
-              "plant", "reference", "plant_params")
+              "plant", "reference", "plant_params", "sample_rate", "quantisation", "torque_limit",
+              "noise", "noise_seed")
+_SAMPLING = ("sample_rate", "quantisation", "torque_limit", "noise")
 _STEP_T = 1.0  # s, onset of the step disturbances
 
 
@@ -204,4 +238,42 @@ def make(name: str, **overrides) -> Scenario:
         dt=float(spec["dt"]),
         name=name,
         max_torque=max_torque,
+        sampling=_sampling(name, overrides, n, float(spec["dt"])),
     )
+
+
+def _sampling(name, overrides, n, dt):
+    """The `Sampling` of the digital-implementation overrides, validated (None if none)."""
+    if not any(overrides.get(k) is not None for k in _SAMPLING):
+        if overrides.get("noise_seed") is not None:
+            raise ValueError(f"scenario {name!r}: parameter 'noise_seed' needs 'noise'")
+        return None
+    owner = f"scenario {name!r}"
+    rate = overrides.get("sample_rate")
+    if rate is not None:
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (
+                math.isfinite(rate) and rate > 0):
+            raise ValueError(f"{owner}: parameter 'sample_rate' must be a positive number of Hz, "
+                             f"got {rate!r}")
+        rate = float(rate)
+
+    def positive(label):
+        value = overrides.get(label)
+        if value is None:
+            return None
+        arr = np.asarray(value, dtype=float)
+        if arr.shape not in ((), (n,)) or not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+            raise ValueError(f"{owner}: parameter {label!r} must be a positive number or {n} "
+                             f"positive numbers (one per joint), got {value!r}")
+        return jnp.asarray(arr)
+
+    noise = positive("noise")
+    seed = overrides.get("noise_seed")
+    seed = 0 if seed is None else seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{owner}: parameter 'noise_seed' must be an integer, got {seed!r}")
+    sampling = Sampling(sample_rate=rate, quantisation=positive("quantisation"),
+                        torque_limit=positive("torque_limit"), noise=noise,
+                        key=None if noise is None else jax.random.PRNGKey(int(seed)))
+    sampling.period_steps(dt, owner)  # the period is a whole number of steps
+    return sampling

@@ -47,6 +47,7 @@ from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
 from ._validation import check_choice, check_positive
 from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
+from .digital import Digital
 from .plants import AbstractManipulator
 from .scenarios import Scenario
 
@@ -165,8 +166,10 @@ def _all_finite(tree):
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
 
 
-def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress):
-    """Fixed steps with diffrax's solver step; returns the states at the n_saves + 1 samples."""
+def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress, jump=None):
+    """Fixed steps with diffrax's solver step; returns the states at the n_saves + 1 samples.
+    jump: None, or (period, f) with f(t, y) the state after a digital controller's sample,
+    applied after every `period`-th step (`jaxctrl.digital`)."""
     state0 = solver.init(term, t0, t0 + dt, y0, args)
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(y0))
     dt_arr = jnp.asarray(dt, dtype=dtype)
@@ -177,6 +180,11 @@ def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress)
         y1, _, _, solver_state, _ = solver.step(
             term, t, t + dt_arr, y, args, solver_state, made_jump=False
         )
+        if jump is not None:
+            period, sample_at = jump
+            sampled = sample_at(t + dt_arr, y1)
+            at_sample = (i + 1) % period == 0
+            y1 = jax.tree_util.tree_map(lambda a, b: jnp.where(at_sample, a, b), sampled, y1)
         return (i + 1, y1, solver_state), None
 
     @jax.checkpoint
@@ -254,9 +262,18 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
         fast = dataclasses.replace(fast, unrolled_stages=rewritten <= fast.unroll_max_eqns_reverse)
     solver = make_solver(options.solver, options.autodiff, vf_size, fast)
     failed = jnp.array(False)
+    jump = None
+    if isinstance(controller, Digital):
+        def sample_at(t, y):
+            y = layout.join(y) if layout is not None else y
+            plant_state, ctrl_state = y
+            m = Measurement(*scenario.plant.measure(plant_state))
+            y = (plant_state, controller.sample(t, m, scenario.reference(t), ctrl_state))
+            return layout.split(y) if layout is not None else y
+        jump = (controller.period_steps, sample_at)
     if options.solver in FIXED_STEP and options.engine == "scan":
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
-                           options.progress)
+                           options.progress, jump)
     else:
         ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options,
                                           adaptive=options.solver in ADAPTIVE)
@@ -348,6 +365,12 @@ def simulate(
         if not jnp.issubdtype(dtype, jnp.floating):
             raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
         scenario, controller = _cast((scenario, controller), dtype)
+    if scenario.sampling is not None:
+        if solver not in FIXED_STEP or engine != "scan":
+            raise ValueError("simulate: a scenario with sampling (sample_rate, quantisation, "
+                             "torque_limit, noise) needs a fixed-step solver with engine='scan', "
+                             f"got solver={solver!r}, engine={engine!r}")
+        controller = Digital(controller, scenario.sampling, scenario.dt)
     options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
                        int(max_steps), float(divergence_bound), progress, autodiff,
                        _fast_paths.resolve(fast_paths))

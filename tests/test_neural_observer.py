@@ -117,3 +117,24 @@ def test_any_controller_composes_with_the_observer():
     assert int(traj.status) == 0 and "q_hat" in traj.outputs and "s" in traj.outputs
     assert _tail(traj.error) < 5e-3
     assert obs is not None
+
+
+def test_printed_observer_based_law_4_43():
+    """law_form="printed": tau = Lambda3 s_hat + K tanh(s_hat / phi) + W^T sigma(X_hat), with
+    s_hat = s / phi and X_hat from p_hat (4.40)-(4.43); it runs on otdirm_ch4_smc."""
+    scn = jaxctrl.scenarios.make("otdirm_ch4_smc", t1=0.5)
+    ctrl = jaxctrl.controllers.make("nnaosmc", scn.plant, law_form="printed")
+    law = ctrl.controller
+    np.testing.assert_allclose(law.k1, ctrl.observer.Lambda3)
+    assert law.phi_twice and law.network_velocity == "p_hat"
+    # X_hat reads p_hat, not q_hat_dot: the law's torque changes with p_hat alone
+    est = jaxctrl.controllers.observer.Estimate(scn.q0, scn.qd0, scn.qd0)
+    moved = est._replace(p_hat=scn.qd0 + 0.5)
+    state = law.init(scn)
+    state = (state[0], jnp.ones_like(state[1]))
+    ref = scn.reference(0.1)
+    assert not np.allclose(law(0.1, est, ref, state), law(0.1, moved, ref, state))
+    default = _law(jaxctrl.controllers.make("nnaosmc", scn.plant))
+    np.testing.assert_allclose(default(0.1, est, ref, state), default(0.1, moved, ref, state))
+    traj = jaxctrl.simulate(scn, ctrl, save_every=10)
+    assert int(traj.status) == 0 and _tail(traj.error) < 5e-3
