@@ -3,6 +3,7 @@
     jaxctrl list plants|scenarios|controllers
     jaxctrl tune [--scenario S --controller C --params a,b --cost iste --tuner pso,ga,...
                   --budget EVALS --seed K --out DIR --checkpoint FILE --resume]  (cli_tune.py)
+    jaxctrl reproduce [all|chapterN|TABLE_ID ...] [--quick] --out DIR  (cli_reproduce.py)
     jaxctrl simulate [--scenario NAME] [--controller NAME] [--gains default|thesis|generic]
                      [--gain K=V[,V...] ...]
                      [--t1 T] [--dt DT] [--solver S] [--save-every K] [--out DIR]
@@ -145,11 +146,13 @@ def _build_parser():
     from .cli_tune import add_parser as add_tune_parser
     from .cli_tune import add_study_parser
 
+    from .cli_reproduce import add_parser as add_reproduce_parser
     from .cli_schedule import add_parser as add_schedule_parser
 
     add_tune_parser(sub, _UsageError)
     add_study_parser(sub)
     add_schedule_parser(sub)
+    add_reproduce_parser(sub)
     return parser
 
 
@@ -299,6 +302,10 @@ def main(argv=None) -> int:
             from .cli_schedule import cmd_schedule
 
             return cmd_schedule(args, _UsageError)
+        if args.command == "reproduce":
+            from .cli_reproduce import cmd_reproduce
+
+            return cmd_reproduce(args, _UsageError)
         if args.command == "study":
             from .cli_tune import cmd_study
 

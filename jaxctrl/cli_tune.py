@@ -120,26 +120,9 @@ def make_tuner(name, population):
 
 
 def _plot(results, path):
-    import matplotlib
+    from .thesis.figures import convergence
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(10, 4))
-    for name, r in results.items():
-        best = np.asarray(r.history["best"], dtype=float)
-        ax_e.plot(r.history["n_evals"], best, label=name)
-        ax_t.plot(np.asarray(r.history["wall_s"]), best, label=name)
-    for ax, xlabel in ((ax_e, "objective evaluations"), (ax_t, "wall-clock time [s] (compilation excluded)")):
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("best cost")
-        ax.set_yscale("log")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    convergence({name: r.history for name, r in results.items()}, path)
 
 
 def cmd_tune(args, usage_error) -> int:

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import nbformat
+import pytest
 from nbclient import NotebookClient
 
 FOLDER = Path(__file__).resolve().parents[1] / "notebooks"
@@ -25,3 +26,13 @@ def test_tour_notebook_runs(monkeypatch):
 def test_gain_scheduling_notebook_runs(monkeypatch):
     outputs = _execute("03_gain_scheduling.ipynb", monkeypatch, 900, JAXCTRL_NOTEBOOK_SMALL="1")
     assert "J_ANFIS" in outputs and "| Columns |" in outputs and "status 0" in outputs
+
+
+@pytest.mark.parametrize("chapter, expected", [
+    (2, "J rises with the disturbance"), (3, "Figs 3.10-3.14"), (4, "4.8.3"), (5, "(5.77)")])
+def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):
+    outputs = _execute(f"0{chapter}_chapter{chapter}.ipynb", monkeypatch, 900,
+                       JAXCTRL_NOTEBOOK_SMALL="1", JAXCTRL_NOTEBOOK_OUT=str(tmp_path))
+    assert "figures/" in outputs and "items," in outputs  # figures drawn, items run
+    report = (tmp_path / f"chapter{chapter}_small" / "report.md").read_text()
+    assert expected in report

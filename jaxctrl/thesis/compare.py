@@ -29,7 +29,7 @@ MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "T
 
 
 def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, substeps=5,
-                   progress=None, devices=None, gains="default") -> dict:
+                   progress=None, devices=None, gains="default", traces=False) -> dict:
     """Simulate each controller on the scenario; return measures and thesis values.
 
     The loop is integrated at dt / substeps and sampled every dt: the thesis's boundary layers
@@ -43,6 +43,7 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
     on the thread that dispatched it, so one thread for all would run them one by one.)
     progress: a function (controller name, completed fraction), or None.
     gains: the controllers' gain set ("default", "thesis": as printed, "generic").
+    traces: keep each rollout downsampled (`figures.Trace`, entry "trace") for the figures.
     """
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"compare: parameter 'substeps' must be an integer >= 1, got {substeps!r}")
@@ -75,6 +76,10 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
                        thesis_values(scenario_name, name).items()},
             "tau": np.asarray(traj.tau[:: max(1, len(traj.ts) // 5000)]),
         }
+        if traces:
+            from .figures import Trace
+
+            entry["trace"] = Trace.of(traj)
         if "q_hat" in traj.outputs:
             entry["mse_hat"] = np.asarray(metrics.mse(traj.ts, traj.q_ref - traj.outputs["q_hat"])).tolist()
         result["controllers"][name] = entry
