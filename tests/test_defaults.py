@@ -74,7 +74,8 @@ def test_printed_gains_one_option_away_and_tuned_ones_documented():
     for name, by_plant in _tuned.load().items():
         for plant, rec in by_plant.items():
             assert max(rec["printed_tail_rms"]) >= TRACKS > max(rec["tail_rms"]), (name, plant)
-            assert rec["tracks"]
+            assert rec["tracks"] and rec["resolved"]  # the same loop at dt / 10
+            assert rec["peak_torque"] <= thesis_defaults.RESOLVED * rec["peak_torque_dt_over_10"]
     # where the printed gains track, they are the default
     otdirm = jaxctrl.plants.make("otdirm")
     assert controllers.tuned_gains("bsmc", otdirm) is None

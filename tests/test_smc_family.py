@@ -21,7 +21,7 @@ CASES = {
     # on two_link_ch3 at the printed 10 % (800 N m) step the printed Ch 3 gains do not track
     # (their switching authority is K_w or K_w / K_d rad/s^2 against ~1000 rad/s^2): the
     # defaults are jaxctrl's tuned gains (tests/test_defaults.py)
-    "smcb": ("two_link_ch3", dict(t1=5.0), 1e-3),
+    "smcb": ("two_link_ch3", dict(t1=5.0), 5e-3),
     "pidsmcb": ("two_link_ch3", dict(t1=5.0), 1e-4),
 }
 

@@ -19,6 +19,15 @@ def _verdict(flags):
     return "partly holds" if any(flags) else "does not hold"
 
 
+def _judged(claim, thesis, flags, parts, item, limit=None):
+    """The claim row from per-case flags and evidence, or None if no case was found."""
+    verdict = _verdict(flags)
+    if verdict is None:
+        return None
+    shown = parts if limit is None else parts[:limit] + (["..."] if len(parts) > limit else [])
+    return dict(claim=claim, thesis=thesis, verdict=verdict, evidence="; ".join(shown), item=item)
+
+
 def _g(x):
     return f"{x:.3g}" if isinstance(x, (int, float)) and math.isfinite(x) else str(x)
 
@@ -57,11 +66,8 @@ def _disturbance_claim(results):
                 costs = [j for _, j in sorted(js)]
                 flags.append(all(a <= b for a, b in zip(costs, costs[1:])))
                 parts.append(f"{rid[6:]} {ctrl} at 5/7.5/10 %: " + ", ".join(_g(c) for c in costs))
-    verdict = _verdict(flags)
-    if verdict is None:
-        return None
-    return dict(claim="J rises with the disturbance level", thesis="Tables 2.7.3-2.7.4, 3.4.3-3.4.5",
-                verdict=verdict, evidence="; ".join(parts), item="study.*")
+    return _judged("J rises with the disturbance level", "Tables 2.7.3-2.7.4, 3.4.3-3.4.5",
+                   flags, parts, "study.*")
 
 
 def _compare_entries(results):
@@ -82,11 +88,8 @@ def _nn_effort_at_defaults(results):
                 n2_b, n2_v = sum(entries[b]["norm2"]), sum(entries[v]["norm2"])
                 flags.append(tv_v < tv_b and n2_v < n2_b)
                 parts.append(f"{v}/{b}: TV x{tv_v / tv_b:.2g}, 2-norm x{n2_v / n2_b:.2g}")
-    verdict = _verdict(flags)
-    return None if verdict is None else dict(
-        claim="the NN variants reduce chattering (TV) and control effort (2-norm), default gains",
-        thesis="§4.8, 4.12, 5.5, 5.9, 5.13", verdict=verdict, evidence="; ".join(parts),
-        item="compare.*")
+    return _judged("the NN variants reduce chattering (TV) and control effort (2-norm), default gains",
+                   "§4.8, 4.12, 5.5, 5.9, 5.13", flags, parts, "compare.*")
 
 
 def _nn_effort_tuned(results):
@@ -99,11 +102,9 @@ def _nn_effort_tuned(results):
             flags.append(nn["J"] <= base["J"] and nn["tv"] <= base["tv"])
             parts.append(f"{pair} w={w:g}: J {_g(nn['J'])} vs {_g(base['J'])}, TV {_g(nn['tv'])} "
                          f"vs {_g(base['tv'])}, ISTE {_g(nn['iste'])} vs {_g(base['iste'])}")
-    verdict = _verdict(flags)
-    return None if verdict is None else dict(
-        claim="the NN variants reduce chattering: both laws tuned (same PSO budget) on "
-              "ISTE + w TV", thesis="§4.8, 5.5 (the chattering claim, tested fairly)",
-        verdict=verdict, evidence="; ".join(parts), item="chattering")
+    return _judged("the NN variants reduce chattering: both laws tuned (same PSO budget) on "
+                   "ISTE + w TV", "§4.8, 5.5 (the chattering claim, tested fairly)", flags,
+                   parts, "chattering")
 
 
 def _observer_tracks(results):
@@ -115,11 +116,8 @@ def _observer_tracks(results):
                 ratio = max(o / max(f, 1e-300) for o, f in zip(obs["mse"], full["mse"]))
                 flags.append(ratio <= 3.0)
                 parts.append(f"{name}/{'nn' + name[4:]}: MSE x{ratio:.2g}")
-    verdict = _verdict(flags)
-    return None if verdict is None else dict(
-        claim="the observer-based variants track like the full-state ones (MSE within x3)",
-        thesis="Tables 4.5.1, 4.8.2, 4.12.1, 5.5.1, 5.9.1, 5.13.1", verdict=verdict,
-        evidence="; ".join(parts), item="compare.*")
+    return _judged("the observer-based variants track like the full-state ones (MSE within x3)",
+                   "Tables 4.5.1, 4.8.2, 4.12.1, 5.5.1, 5.9.1, 5.13.1", flags, parts, "compare.*")
 
 
 def _mse_magnitudes(results):
@@ -132,11 +130,8 @@ def _mse_magnitudes(results):
                 ratio = max(o / max(t, 1e-300) for o, t in zip(ours, thesis["values"]))
                 flags.append(ratio < 10.0)
                 parts.append(f"{name}: x{ratio:.1e} the printed (Table {thesis['table']})")
-    verdict = _verdict(flags)
-    return None if verdict is None else dict(
-        claim="the MSE magnitudes of Chs 4-5 (1e-15 to 1e-22), within x10", thesis="Tables 4.x.1, 5.x.1",
-        verdict=verdict, evidence="; ".join(parts[:6]) + ("; ..." if len(parts) > 6 else ""),
-        item="compare.*")
+    return _judged("the MSE magnitudes of Chs 4-5 (1e-15 to 1e-22), within x10",
+                   "Tables 4.x.1, 5.x.1", flags, parts, "compare.*", limit=6)
 
 
 def _reaching(results):
@@ -145,11 +140,8 @@ def _reaching(results):
     for r in rows:
         flags.append(0.5 <= r["measured"] / r["formula"] <= 2.0 if r["formula"] > 0 else False)
         parts.append(f"{r['controller']} joint {r['joint']}: {_g(r['measured'])} s vs {_g(r['formula'])} s")
-    verdict = _verdict(flags)
-    return None if verdict is None else dict(
-        claim="the terminal laws reach e = 0 in the time (5.18) / (5.77) / (5.135) gives (within x2)",
-        thesis="(5.18), (5.77), (5.135)", verdict=verdict, evidence="; ".join(parts),
-        item="reaching_times")
+    return _judged("the terminal laws reach e = 0 in the time (5.18) / (5.77) / (5.135) gives "
+                   "(within x2)", "(5.18), (5.77), (5.135)", flags, parts, "reaching_times")
 
 
 def _scheduling(results):

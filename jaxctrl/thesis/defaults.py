@@ -5,8 +5,11 @@ not track on a thesis scenario it is used in, and write `jaxctrl/data/tuned_gain
 
 Each entry of `PLAN` is one `jaxctrl tune` command (PSO, ISTE over the scenario's whole 5 s with
 the printed 10 % step at 1 s, the untuned gains at their printed values: `--gains thesis`);
-its best gains are kept when they track (tail RMS error over the last 20 % below `TRACKS`)
-and recorded with the command, its cost and the tail error with the printed gains beside.
+its best gains are kept when they track (tail RMS error over the last 20 % below `TRACKS`) and
+the loop is resolved by the scenario's step (the same tail error and peak torque, within
+`RESOLVED`, at dt / 10: a boundary-layer gain K_w / phi beyond ~2.8 / dt makes RK4 itself
+oscillate, which ISTE alone would reward), and recorded with the command, its cost and the tail
+error with the printed gains beside. The boxes keep K_w / phi (and lambda) below ~2 / dt.
 `--check` re-simulates the shipped gains and prints their tail errors without tuning.
 """
 
@@ -22,24 +25,28 @@ from pathlib import Path
 import numpy as np
 
 TRACKS = 1e-2  # rad (m for the OTDIRM's prismatic joint): tail RMS error of "tracks"
+RESOLVED = 1.5  # peak-torque ratio between dt and dt / 10 of a loop the step resolves
 
 _ARM_PID = "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4"
+_SMC_1MS = "lam=0.1:1000,K_w=1:2000,phi=1:10"  # K_w / phi <= 2000 /s at dt = 1e-3 s
+# the 2-DOF arm's 800 N m step needs K_w ~ 1e4: a wide boundary layer keeps K_w / phi <= 2000 /s
+_SMC_2DOF = "lam=0.1:1000,K_w=1:2e4,phi=10:20"
 # (controller, scenario, params, bounds, population, iterations)
 PLAN = [
     ("pd", "single_link_ch2", "Kp,Kd", "Kp=0.01:1e5,Kd=0.1:1e4", 30, 40),
     ("pid", "single_link_ch2", "Kp,Ki,Kd", "Kp=0.01:1e5,Ki=0:1e5,Kd=0.1:1e4", 30, 40),
     ("bsmc", "single_link_ch2", "lam1,K_w,phi", "lam1=0.1:1000,K_w=1:1e5,phi=1e-3:1", 30, 40),
     ("pid", "two_link_ch3", "Kp,Ki,Kd", _ARM_PID, 30, 40),
-    ("smc", "two_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
-    ("smcb", "two_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("smc", "two_link_ch3", "lam,K_w,phi", _SMC_2DOF, 30, 40),
+    ("smcb", "two_link_ch3", "lam,K_w,phi", _SMC_2DOF, 30, 40),
     ("pidsmcb", "two_link_ch3", "Kp,Ki,Kd,K_w,phi", _ARM_PID + ",K_w=1:1e7,phi=1e-3:10", 30, 40),
     ("pid", "three_link_ch3", "Kp,Ki,Kd", _ARM_PID, 30, 40),
-    ("smc", "three_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
-    ("smcb", "three_link_ch3", "lam,K_w,phi", "lam=0.1:2000,K_w=1:1e6,phi=1e-3:2", 30, 40),
+    ("smc", "three_link_ch3", "lam,K_w,phi", _SMC_1MS, 30, 40),
+    ("smcb", "three_link_ch3", "lam,K_w,phi", _SMC_1MS, 30, 40),
     ("pidsmcb", "three_link_ch3", "Kp,Ki,Kd,K_w,phi", _ARM_PID + ",K_w=1:1e7,phi=1e-3:10", 30, 40),
-    ("bsmc", "two_link_lab", "lam1,K_w,phi", "lam1=0.1:200,K_w=0.1:1e3,phi=1e-3:1", 30, 40),
+    ("bsmc", "two_link_lab", "lam1,K_w,phi", "lam1=0.1:200,K_w=0.1:200,phi=0.1:1", 30, 40),
     ("ibtsmc", "otdirm_ch5", "lam1,lam2,lam3,K_w,phi",
-     "lam1=10:3000,lam2=1:1000,lam3=1:3000,K_w=10:1e4,phi=1e-3:1", 20, 25),
+     "lam1=10:3000,lam2=1:1000,lam3=1:3000,K_w=10:1e4,phi=0.5:2", 20, 25),
 ]
 
 
@@ -51,19 +58,22 @@ def tune_command(controller, scenario, params, bounds, population, iterations, o
             "--gains", "thesis", "--seed", "0", "--no-progress", "--out", str(out)]
 
 
-def tail_rms(scenario_name, controller, gains="default", **given):
-    """Tail RMS error per joint (last 20 % of the scenario's default horizon)."""
+def tail_rms(scenario_name, controller, gains="default", dt_factor=1.0, **given):
+    """(tail RMS error per joint over the last 20 % of the scenario's horizon, peak |tau|),
+    at the scenario's step times `dt_factor`."""
     from .. import controllers, scenarios
     from ..simulate import simulate
 
     scn = scenarios.make(scenario_name)
+    if dt_factor != 1.0:
+        scn = scenarios.make(scenario_name, dt=scn.dt * dt_factor)
     ctrl = controllers.make(controller, scn.plant, gains=gains, **given)
     traj = simulate(scn, ctrl, save_every=10)
     e = np.asarray(traj.error)
     if int(traj.status) != 0 or not np.all(np.isfinite(e)):
-        return [float("inf")] * e.shape[1]
+        return [float("inf")] * e.shape[1], float("inf")
     tail = e[int(0.8 * len(e)):]
-    return np.sqrt(np.mean(tail**2, axis=0)).tolist()
+    return np.sqrt(np.mean(tail**2, axis=0)).tolist(), float(np.abs(np.asarray(traj.tau)).max())
 
 
 def _data_path() -> Path:
@@ -94,15 +104,20 @@ def run(only=None, path=None) -> dict:
                 raise RuntimeError(f"jaxctrl {' '.join(argv)} failed")
             result = json.loads((Path(tmp) / "result.json").read_text())["pso"]
         best = {k: float(v) for k, v in result["best_params"].items()}
-        tuned = tail_rms(scenario, controller, gains="thesis", **best)
-        printed = tail_rms(scenario, controller, gains="thesis")
+        tuned, peak = tail_rms(scenario, controller, gains="thesis", **best)
+        fine, peak_fine = tail_rms(scenario, controller, gains="thesis", dt_factor=0.1, **best)
+        printed, _ = tail_rms(scenario, controller, gains="thesis")
         argv[-1] = "DIR"
+        resolved = bool(peak <= RESOLVED * peak_fine and max(fine) < TRACKS)
         record = dict(gains=best, scenario=scenario, command="jaxctrl " + " ".join(argv),
                       cost="iste", best_cost=float(result["best_cost"]), tail_rms=tuned,
-                      printed_tail_rms=printed, tracks=bool(max(tuned) < TRACKS),
+                      printed_tail_rms=printed, peak_torque=peak, tail_rms_dt_over_10=fine,
+                      peak_torque_dt_over_10=peak_fine, resolved=resolved,
+                      tracks=bool(max(tuned) < TRACKS and resolved),
                       seconds=round(time.perf_counter() - start, 1))
         print(f"{controller}@{scenario}: ISTE {record['best_cost']:.3g}, tail RMS "
-              f"{max(tuned):.3g} (printed {max(printed):.3g}) {best}", flush=True)
+              f"{max(tuned):.3g} (printed {max(printed):.3g}), peak torque {peak:.4g} "
+              f"({peak_fine:.4g} at dt / 10) {best}", flush=True)
         data["controllers"].setdefault(controller, {})[_plant_of(scenario)] = record
         path.write_text(json.dumps(data, indent=1) + "\n")  # after every entry: resumable
     return data
@@ -112,7 +127,7 @@ def check() -> list[tuple]:
     """(controller, scenario, tail RMS with the shipped defaults) for every plan entry."""
     rows = []
     for controller, scenario, *_ in PLAN:
-        rows.append((controller, scenario, max(tail_rms(scenario, controller))))
+        rows.append((controller, scenario, max(tail_rms(scenario, controller)[0])))
     return rows
 
 
