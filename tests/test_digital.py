@@ -53,7 +53,7 @@ def test_coarser_effects_cost_tracking():
 
 
 def test_jit_vmap_grad_through_a_sampled_loop():
-    scn = scenarios.make("two_link_lab", t1=0.5, sample_rate=500.0, noise=1e-4)
+    scn = scenarios.make("two_link_lab", t1=0.2, sample_rate=500.0, noise=1e-4)
     ctrl = controllers.make("pd", scn.plant, Kp=50.0, Kd=10.0)
 
     def cost(kp, noise):

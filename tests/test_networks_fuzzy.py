@@ -135,6 +135,7 @@ def test_anfis_checking_data_select_the_epoch(smooth_data):
     assert history.best_epoch == int(np.argmin(history.check_rmse))
 
 
+@pytest.mark.slow  # moved out of the default suite's 15 minutes
 def test_mlp_levenberg_marquardt_beats_gradient_descent(smooth_data):
     x, y = smooth_data
     model, history = networks.fit_mlp(x[:, 0], y, hidden=10, key=jax.random.key(0), max_epochs=300,

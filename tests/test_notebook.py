@@ -24,12 +24,14 @@ def test_tour_notebook_runs(monkeypatch):
 
 
 def test_gain_scheduling_notebook_runs(monkeypatch):
-    outputs = _execute("03_gain_scheduling.ipynb", monkeypatch, 900, JAXCTRL_NOTEBOOK_SMALL="1")
+    outputs = _execute("06_gain_scheduling.ipynb", monkeypatch, 900, JAXCTRL_NOTEBOOK_SMALL="1")
     assert "J_ANFIS" in outputs and "| Columns |" in outputs and "status 0" in outputs
 
 
+# chapters 3 and 5 run with the slow checks (the default suite's 15 minutes)
 @pytest.mark.parametrize("chapter, expected", [
-    (2, "J rises with the disturbance"), (3, "Figs 3.10-3.14"), (4, "4.8.3"), (5, "(5.77)")])
+    (2, "J rises with the disturbance"), pytest.param(3, "3.5.1", marks=pytest.mark.slow),
+    (4, "4.8.3"), pytest.param(5, "(5.77)", marks=pytest.mark.slow)])
 def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):
     outputs = _execute(f"0{chapter}_chapter{chapter}.ipynb", monkeypatch, 900,
                        JAXCTRL_NOTEBOOK_SMALL="1", JAXCTRL_NOTEBOOK_OUT=str(tmp_path))

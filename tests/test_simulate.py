@@ -114,11 +114,13 @@ def test_pid_error_follows_closed_form_linear_dynamics():
 def test_pid_tracks_two_link_ch3_with_known_disturbance():
     """The thesis's (2.1) cancels the known tau_d: the 800 N m step is then rejected exactly."""
     scn = jaxctrl.scenarios.make("two_link_ch3", t1=3.0)
-    ctrl = jaxctrl.controllers.make("pid", scn.plant, disturbance_feedforward=scn.disturbance)
+    ctrl = jaxctrl.controllers.make("pid", scn.plant, gains="thesis",
+                                    disturbance_feedforward=scn.disturbance)
     traj = jaxctrl.simulate(scn, ctrl, save_every=10)
     assert float(jnp.max(jnp.abs(traj.error))) < 1e-8
     # without the feedforward, the thesis's gains leave a large error after the step at 1 s
-    plain = jaxctrl.simulate(scn, jaxctrl.controllers.make("pid", scn.plant), save_every=10)
+    plain = jaxctrl.simulate(scn, jaxctrl.controllers.make("pid", scn.plant, gains="thesis"),
+                             save_every=10)
     before = np.asarray(plain.ts) < 1.0
     assert float(jnp.max(jnp.abs(plain.error[before]))) < 1e-8
     assert float(jnp.max(jnp.abs(plain.error))) > 0.1

@@ -68,6 +68,7 @@ def test_unrolled_step_is_tied_to_its_last_stage_without_changing_values():
     assert not make_solver("rk4", fast_paths=FastPaths(tie_last_stage=False)).tie_last_stage
 
 
+@pytest.mark.slow  # moved out of the default suite's 15 minutes
 def test_unrolled_rk4_forward_and_reverse_mode_agree():
     # a start off the reference: the cost (and its gradient) is far above rounding
     scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.5, q0=[0.2, 1.0])

@@ -47,6 +47,7 @@ def test_objective_jit_vmap_grad(pid_objective):
     np.testing.assert_allclose(jax.jit(jax.jacfwd(lambda t: forward(t)))(thetas[0]), g, rtol=1e-9)
 
 
+@pytest.mark.slow  # moved out of the default suite's 15 minutes
 def test_batch_gradients_forward_and_reverse_agree_row_by_row(pid_objective):
     # distinct rows and gains of different scales: a tangent axis mixed up with the row axis fails
     thetas = jnp.array([[400.0, 50.0], [800.0, 90.0], [300.0, 120.0]])
@@ -183,6 +184,7 @@ def test_tune_cli_errors_are_one_line_and_exit_2(args, message, tmp_path, monkey
     assert not any(tmp_path.iterdir())  # refused before anything ran
 
 
+@pytest.mark.slow  # moved out of the default suite's 15 minutes
 def test_sigkill_then_resume_reaches_the_uninterrupted_result(tmp_path):
     env = dict(os.environ, JAXCTRL_CACHE_DIR=str(tmp_path / "xla"))
     common = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--t1", "1.5", "--tuner", "pso",
@@ -248,6 +250,7 @@ print("OK", four.best_cost)
 """
 
 
+@pytest.mark.slow  # moved out of the default suite's 15 minutes
 def test_sharded_swarm_matches_the_unsharded_run():
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4")
     out = subprocess.run([sys.executable, "-c", _SHARDED], capture_output=True, text=True,
