@@ -114,8 +114,14 @@ def test_tiny_mode_is_smaller_than_quick():
 
 @pytest.mark.slow
 def test_quick_reproduction_of_everything(tmp_path):
-    """`jaxctrl reproduce --quick`: every table beside the printed values, every claim judged."""
-    report = reproduce.reproduce(["all"], tmp_path, quick=True, progress=False)
+    """`jaxctrl reproduce --quick`: every table beside the printed values, every claim judged.
+    (JAXCTRL_REPRODUCE_OUT keeps the run, e.g. to update REPRODUCTION.md from it.)"""
+    import os
+    from pathlib import Path
+
+    tmp_path = Path(os.environ.get("JAXCTRL_REPRODUCE_OUT", tmp_path))
+    report = reproduce.reproduce(["all"], tmp_path, quick=True, progress=False,
+                                 command="jaxctrl reproduce all --quick --out results/thesis")
     text = (tmp_path / "report.md").read_text()
     for table_id in tables():
         assert table_id in text, table_id

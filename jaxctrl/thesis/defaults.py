@@ -47,6 +47,9 @@ PLAN = [
     ("bsmc", "two_link_lab", "lam1,K_w,phi", "lam1=0.1:200,K_w=0.1:200,phi=0.1:1", 30, 40),
     ("ibtsmc", "otdirm_ch5", "lam1,lam2,lam3,K_w,phi",
      "lam1=10:3000,lam2=1:1000,lam3=1:3000,K_w=10:1e4,phi=0.5:2", 20, 25),
+    # the NN variants of TSMC on the printed TSMC gains leave ~1.2e-2 rad
+    ("nntsmc", "otdirm_ch5", "lam,K_w,phi,k1", "lam=1:1000,K_w=10:1e4,phi=0.5:2,k1=2.5:100", 20, 20),
+    ("nnaotsmc", "otdirm_ch5", "lam,K_w,phi,k1", "lam=1:1000,K_w=10:1e4,phi=0.5:2,k1=2.5:100", 20, 20),
 ]
 
 
