@@ -19,7 +19,7 @@ from .scenarios import Scenario as Scenario
 from .simulate import Trajectory as Trajectory
 from .simulate import simulate as simulate
 
-__version__ = "0.1.0"
+from ._version import __version__ as __version__  # noqa: E402
 from . import tune as tune  # noqa: E402  (after simulate, which it uses)
 from . import networks as networks  # noqa: E402
 from . import schedule as schedule  # noqa: E402  (after tune, which it uses)

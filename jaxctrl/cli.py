@@ -113,7 +113,10 @@ def _build_parser():
     from . import controllers, scenarios
     from ._solvers import solver_names
 
+    from ._version import __version__
+
     parser = _Parser(prog="jaxctrl", description="Simulate and tune manipulator controllers.")
+    parser.add_argument("--version", action="version", version=f"jaxctrl {__version__}")
     parser.add_argument("--devices", type=int, default=None, metavar="N",
                         help="split the CPU into N JAX devices (default: one per core)")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)

@@ -77,3 +77,20 @@ def test_simulate_an_observer_controller_records_its_gains(tmp_path):
     info = json.loads((out / "metrics.json").read_text())
     assert info["gains"]["K_w"] == [300.0] * 3 and info["gains"]["Lambda1"] == [200.0] * 3
     assert "output_q_hat" in np.load(out / "trajectory.npz").files
+
+
+def test_version_in_one_place(capsys):
+    import tomllib
+    from pathlib import Path
+
+    import jaxctrl
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"jaxctrl {jaxctrl.__version__}"
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())
+    assert project["project"]["dynamic"] == ["version"] and "version" not in project["project"]
+    cff = (root / "CITATION.cff").read_text()
+    assert f'version: "{jaxctrl.__version__}"' in cff
