@@ -150,6 +150,9 @@ def cmd_schedule(args, usage_error) -> int:
         raise usage_error(f"--budget {args.budget} is less than one iteration of "
                           f"{args.population} particles")
     out = Path(args.out)
+    if args.resume and not (out / "dataset.progress.json").is_file():
+        raise usage_error(f"--resume: {out / 'dataset.progress.json'} does not exist "
+                          "(drop --resume to start afresh)")
     try:
         (out / "models").mkdir(parents=True, exist_ok=True)
     except OSError as err:

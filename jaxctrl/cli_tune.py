@@ -137,6 +137,15 @@ def cmd_tune(args, usage_error) -> int:
         raise usage_error(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
     if args.resume and not args.checkpoint:
         raise usage_error("--resume needs --checkpoint FILE")
+    if args.resume and not any(Path(f"{args.checkpoint}.{n}").is_file() for n in names):
+        raise usage_error(f"--resume: no checkpoint {args.checkpoint}.<tuner> exists for "
+                          f"{', '.join(names)} (drop --resume to start afresh)")
+    if args.resume:
+        from .tune.checkpoint import read_header
+
+        for n in names:  # a file that is not a jaxctrl checkpoint is refused before compiling
+            if Path(f"{args.checkpoint}.{n}").is_file():
+                read_header(f"{args.checkpoint}.{n}")
     objective = build_objective(args, usage_error)
     tuners = {n: make_tuner(n, args.population) for n in names}
     for name, tuner in tuners.items():
@@ -155,7 +164,8 @@ def cmd_tune(args, usage_error) -> int:
         results[name] = tune.run(tuner, objective, jax.random.key(args.seed), n_iters,
                                  checkpoint=checkpoint,
                                  checkpoint_every=args.checkpoint_every if checkpoint else None,
-                                 resume=args.resume, progress=not args.no_progress,
+                                 resume=args.resume and Path(checkpoint).is_file(),
+                                 progress=not args.no_progress,
                                  progress_every=None if args.no_progress else -(-n_iters // 10))
     payload = {name: r.as_dict() for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))

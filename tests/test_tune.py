@@ -202,10 +202,7 @@ def test_sigkill_then_resume_reaches_the_uninterrupted_result(tmp_path):
         time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    import pickle
-
-    with open(target, "rb") as fh:
-        interrupted_at = pickle.load(fh)["next_iter"]
+    interrupted_at = tune.checkpoint.read_header(target)["next_iter"]
     assert 1 <= interrupted_at < 80  # killed mid-run
     resumed = _cli([*common, "--out", str(tmp_path / "resumed"), "--checkpoint", str(ckpt),
                     "--resume"], env=env, timeout=600)
@@ -291,3 +288,57 @@ def test_resuming_a_finished_checkpoint_returns_its_result(tmp_path):
     np.testing.assert_array_equal(again.history["best"], first.history["best"])
     with pytest.raises(ValueError, match="different run"):
         tune.run(tune.PSO(n_particles=5), obj, jax.random.key(2), 6, checkpoint=ckpt, resume=True)
+
+
+class _Payload:  # a pickle that would create a file if it were ever unpickled
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_a_crafted_pickle_at_the_checkpoint_path_is_refused_and_never_runs(tmp_path):
+    import pickle
+
+    obj = tune.FunctionObjective(lambda x: jnp.sum((x - 0.2) ** 2), [(-1, 1)] * 2)
+    ckpt, marker = tmp_path / "pso.ckpt", tmp_path / "executed"
+    ckpt.write_bytes(pickle.dumps(dict(format=1, payload=_Payload(str(marker)))))
+    with pytest.raises(ValueError, match="not a jaxctrl checkpoint"):
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True)
+    with pytest.raises(ValueError, match="not a jaxctrl checkpoint"):
+        tune.checkpoint.read_header(ckpt)
+    assert not marker.exists()
+    # a real checkpoint: a JSON first line, arrays read with allow_pickle=False
+    tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), checkpoint_every=2)
+    assert ckpt.read_bytes()[:1] == b"{"
+    header = tune.checkpoint.read_header(ckpt)
+    assert header["format"] == tune.checkpoint.FORMAT and header["next_iter"] == 4
+    assert header["jaxctrl_version"] == jaxctrl.__version__
+    # the header of a checkpoint from another run: refused by signature, arrays not read
+    with pytest.raises(ValueError, match="different run"):
+        tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True)
+    truncated = tmp_path / "cut.ckpt"
+    truncated.write_bytes(ckpt.read_bytes()[:-40])
+    with pytest.raises(ValueError, match="damaged"):
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(truncated), resume=True)
+
+
+def test_resume_without_a_checkpoint_is_an_error(tmp_path, monkeypatch, capsys):
+    from jaxctrl import cli
+
+    obj = tune.FunctionObjective(lambda x: jnp.sum(x ** 2), [(-1, 1)] * 2)
+    with pytest.raises(ValueError, match="does not exist"):
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4,
+                 checkpoint=str(tmp_path / "none.ckpt"), resume=True)
+    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    argv = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--tuner", "pso", "--out",
+            str(tmp_path / "out"), "--checkpoint", str(tmp_path / "none.ckpt"), "--resume"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no checkpoint" in err[0]
+    (tmp_path / "none.ckpt.pso").write_bytes(b"\x80\x04junk")
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not a jaxctrl checkpoint" in err[0]
+    assert not (tmp_path / "out").exists()

@@ -30,6 +30,7 @@ from .objective import FunctionObjective as FunctionObjective
 from .objective import Objective as Objective
 from .objective import objective as objective
 from .pso import PSO as PSO
+from . import checkpoint as checkpoint
 from .run import TuneResult as TuneResult
 from .run import run as run
 

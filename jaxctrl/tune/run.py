@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import pickle
 import sys
-import tempfile
 import time
 from typing import Optional
 
@@ -30,12 +28,10 @@ from jax import lax
 from .._cache import BoundedCache
 from .._compile import filter_jit
 from ..fast_paths.xla_options import setup_options
+from . import checkpoint as _checkpoint
 from ._base import AbstractTuner, Box
 from .batch import _compile, _evaluate, _value_key, auto_mode, fast_paths_of
 from .objective import FunctionObjective, Objective
-
-_FORMAT = 1
-
 
 @dataclasses.dataclass
 class TuneResult:
@@ -164,26 +160,6 @@ def _signature(tuner, objective, n_iters, key_data) -> str:
     return repr((repr(tuner), objective.describe(), int(n_iters), np.asarray(key_data).tolist()))
 
 
-def _save(path, payload):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".ckpt-")
-    with os.fdopen(fd, "wb") as fh:
-        pickle.dump(payload, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)  # atomic: a reader sees the old or the new checkpoint, never half
-
-
-def _load(path, signature):
-    with open(path, "rb") as fh:
-        payload = pickle.load(fh)
-    if payload.get("format") != _FORMAT or payload.get("signature") != signature:
-        raise ValueError(f"tune.run: checkpoint {path!r} was written by a different run "
-                         "(tuner, objective, seed or iterations differ); remove it or drop resume")
-    return payload
-
-
 def _progress_sink(progress, n_iters, label):
     if progress is None:
         progress = sys.stderr.isatty()
@@ -210,8 +186,9 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
     checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
-        tuner state, key, history); with `resume=True` an existing checkpoint of the same run
-        continues it, reaching exactly the result of an uninterrupted run. Without a checkpoint
+        tuner state, key, history; no pickle: `jaxctrl.tune.checkpoint`); with `resume=True`
+        the checkpoint of the same run (it must exist) continues it, reaching exactly the
+        result of an uninterrupted run. Without a checkpoint
         the whole run is one compiled `lax.scan` (unless `checkpoint_every` splits it).
     devices: shard the population over the first `devices` devices (default: all).
     progress: True (a tqdm bar), False, a function (iteration, best_cost), or None (a bar when
@@ -236,6 +213,9 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         checkpoint_every = min(checkpoint_every, progress_every)
     if not isinstance(checkpoint_every, (int, np.integer)) or checkpoint_every < 1:
         raise ValueError(f"tune.run: parameter 'checkpoint_every' must be an integer >= 1, got {checkpoint_every!r}")
+    if resume and not (checkpoint and os.path.isfile(checkpoint)):
+        raise ValueError(f"tune.run: resume=True but checkpoint {checkpoint!r} does not exist "
+                         "(drop resume to start afresh)")
     n_available = len(jax.devices())
     n_devices = n_available if devices is None else int(devices)
     if not 1 <= n_devices <= n_available:
@@ -252,13 +232,11 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     hist = {k: np.full(n_iters, np.inf) for k in ("best", "mean", "wall_s")}
     hist["n_diverged"] = np.zeros(n_iters, dtype=np.int64)
     next_iter, elapsed, compile_s = 0, 0.0, 0.0
-    if checkpoint and resume and os.path.exists(checkpoint):
-        payload = _load(checkpoint, signature)
-        treedef = jax.tree_util.tree_structure(state)
-        state = jax.tree_util.tree_unflatten(treedef, [jnp.asarray(x) for x in payload["state"]])
-        hist = {k: np.asarray(v).copy() for k, v in payload["history"].items()}
-        next_iter, elapsed = payload["next_iter"], payload["elapsed_s"]
-        compile_s = payload["compile_s"]
+    if checkpoint and resume:
+        header, saved, hist = _checkpoint.load(checkpoint, signature, state, n_iters)
+        state = jax.tree_util.tree_map(jnp.asarray, saved)
+        next_iter, elapsed = header["next_iter"], header["elapsed_s"]
+        compile_s = header["compile_s"]
 
     args = (tuner, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
     sink, bar = _progress_sink(progress, n_iters, tuner.name)
@@ -288,10 +266,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
             if sink is not None and not report:
                 sink(next_iter - 1, float(np.min(hist["best"][:next_iter])))
             if checkpoint:
-                _save(checkpoint, dict(
-                    format=_FORMAT, signature=signature, next_iter=next_iter, elapsed_s=elapsed,
-                    compile_s=compile_s, history=hist,
-                    state=[np.asarray(x) for x in jax.tree_util.tree_leaves(state)]))
+                _checkpoint.save(checkpoint, signature=signature, next_iter=next_iter,
+                                 elapsed_s=elapsed, compile_s=compile_s, history=hist, state=state)
     finally:
         if channel is not None:
             channel.sink = None
