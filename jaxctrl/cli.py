@@ -183,6 +183,27 @@ def _metrics_table(traj):
     return {k: [float(v) for v in np.atleast_1d(np.asarray(val))] for k, val in rows.items()}
 
 
+def _step_table(scenario, traj):
+    """python-control's step characteristics per joint when the reference is a step (measured
+    from the step time and the output there, towards the step's amplitude); else None."""
+    import numpy as np
+
+    from . import metrics
+    from .references import Step
+
+    reference = scenario.reference
+    if not isinstance(reference, Step):
+        return None
+    ts, q = np.asarray(traj.ts), np.asarray(traj.q)
+    after = ts >= reference.t_step
+    if after.sum() < 2:
+        return None
+    y0 = q[after][0]
+    info = metrics.step_info(ts[after] - ts[after][0], q[after] - y0,
+                             y_final=np.asarray(reference.amplitude) - y0)
+    return {k: [float(v) for v in np.atleast_1d(np.asarray(val))] for k, val in info.items()}
+
+
 def _write_outputs(out: Path, traj, table, info):
     import numpy as np
 
@@ -231,11 +252,14 @@ def _cmd_simulate(args):
     wall = time.perf_counter() - start
     bar.close()
     table = _metrics_table(traj)
+    step = _step_table(scenario, traj)
     status = int(traj.status)
     info = dict(scenario=args.scenario, controller=args.controller, solver=args.solver,
                 t1=scenario.t1, dt=scenario.dt, n_steps=scenario.n_steps, status=status,
                 wall_s=wall, gains={k: np.broadcast_to(np.asarray(v, dtype=float), (scenario.n_dof,)).tolist()
                                     for k, v in gains.items() if not isinstance(v, str)})
+    if step is not None:
+        info["step_info"] = step
     out = Path(args.out)
     _write_outputs(out, traj, table, info)
 
@@ -246,6 +270,10 @@ def _cmd_simulate(args):
     print(header)
     for key, values in table.items():
         print(f"{key:<10}" + "".join(f"{v:>14.5g}" for v in values))
+    if step is not None:
+        print("step response (python-control's step_info; times from the step, % of the step):")
+        for key, values in step.items():
+            print(f"{key:<18}" + "".join(f"{v:>14.5g}" for v in values))
     print(f"wrote {out}/trajectory.npz, trajectory.csv, metrics.json, trajectory.png")
     return 0 if status == 0 else 1
 

@@ -12,17 +12,37 @@ scalar or (n,) per channel (reduction is left to the caller, as in optax's losse
 
 and the reaching times: the empirical `reaching_time` (first time after which |s| stays within a
 band) and the thesis's closed forms (5.18), (5.77), (5.135), plus the nonsingular terminal
-sliding-mode formula of Feng, Yu & Man (2002) that NOTES item 2 recommends.
+sliding-mode formula of Feng, Yu & Man (2002) that NOTES item 2 recommends; `step_info`
+(python-control's step-response keys, `jaxctrl.step_info`).
+
+The time grid of an integral must increase: a concrete grid is checked at once (ValueError), a
+traced one inside the computation (`eqx.error_if`), since a reversed or repeated sample would
+silently change the integral's sign or weight.
 """
 
 from __future__ import annotations
 
+import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 
 from ._custom_types import Array
+from ._validation import is_concrete
+
+
+def check_time_grid(owner: str, ts):
+    """`ts` if it is strictly increasing, else an error naming `owner` (ValueError for a
+    concrete grid; for a traced one, an `eqx.error_if` raised when the computation runs)."""
+    message = f"{owner}: parameter 'ts' must be strictly increasing"
+    if is_concrete(ts):
+        if not np.all(np.diff(np.asarray(ts)) > 0):
+            raise ValueError(message)
+        return ts
+    return eqx.error_if(ts, jnp.any(jnp.diff(ts) <= 0), message)
 
 
 def _trapezoid(ts, y):
+    ts = check_time_grid("metrics", ts)
     dt = jnp.diff(ts)
     if y.ndim == 2:
         dt = dt[:, None]
@@ -127,3 +147,6 @@ def nonsingular_tsm_reaching_time(e0, lam, omega1, omega2) -> Array:
     t_s = p |e0|^(1 - q/p) / ((p - q) lambda^(q/p))."""
     p, q = omega1, omega2
     return p * jnp.abs(e0) ** (1 - q / p) / ((p - q) * lam ** (q / p))
+
+
+from .step_info import step_info as step_info  # noqa: E402  (it uses check_time_grid)

@@ -94,3 +94,21 @@ def test_version_in_one_place(capsys):
     assert project["project"]["dynamic"] == ["version"] and "version" not in project["project"]
     cff = (root / "CITATION.cff").read_text()
     assert f'version: "{jaxctrl.__version__}"' in cff
+
+
+def test_simulate_reports_step_info_for_a_step_reference(tmp_path, capsys):
+    out = tmp_path / "step"
+    assert main(["simulate", "--scenario", "single_link_ch2", "--controller", "pd", "--t1", "1",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "step_info" in printed and "SettlingTime" in printed
+    info = json.loads((out / "metrics.json").read_text())["step_info"]
+    data = np.load(out / "trajectory.npz")
+    from jaxctrl import metrics
+    from jaxctrl.step_info import KEYS
+
+    again = metrics.step_info(data["ts"], data["q"], y_final=[1.0])  # starts at rest from 0
+    assert tuple(info) == KEYS
+    for key, values in info.items():
+        np.testing.assert_allclose(values, np.asarray(again[key]), rtol=1e-12, err_msg=key)
+    assert 0 < info["RiseTime"][0] < info["SettlingTime"][0] < 1
