@@ -306,7 +306,7 @@ def _cmd_compare(args):
         bar.close()
     table = compare.write(result, Path(args.out))
     print(table)
-    print(f"wrote {args.out}/compare.md, compare.json, torque_boxplot.png")
+    print(f"wrote {args.out}/compare.md, compare.json, compare.csv, torque_boxplot.png")
     return 0
 
 

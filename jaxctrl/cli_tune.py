@@ -9,7 +9,7 @@ With no arguments: `pidsmcb` on `two_link_ch3` (Kp, Ki, Kd, K_w, phi shared by b
 ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each, in the
 box [x/10, 10x] around the default gains (jaxctrl's tuned ones, `--gains thesis` for the
 printed ones, whose box holds no gain that rejects the step). Writes
-DIR/result.json (keyed by tuner name), DIR/config.json and DIR/tuning.png (best cost against
+DIR/result.json (keyed by tuner name), DIR/config.json, DIR/history.csv and DIR/tuning.png (best cost against
 evaluations and against wall-clock time), and prints a table.
 """
 
@@ -176,9 +176,13 @@ def cmd_tune(args, usage_error) -> int:
                   bounds={p: [float(a), float(b)] for p, a, b in
                           zip(objective.params, objective.lo, objective.hi)})
     (out / "config.json").write_text(json.dumps(config, indent=1))
+    from .tabular import history_records, write_csv
+
+    write_csv([dict(tuner=name, **row) for name, r in results.items() for row in history_records(r)],
+              out / "history.csv")
     _plot(results, out / "tuning.png")
     print(table(results, objective.params))
-    print(f"wrote {out}/result.json, config.json, tuning.png")
+    print(f"wrote {out}/result.json, config.json, history.csv, tuning.png")
     return 0
 
 
@@ -225,6 +229,9 @@ def cmd_study(args, usage_error) -> int:
     (out / "study.json").write_text(json.dumps(results, indent=1, default=float))
     text = study.format_tables(results)
     (out / "study.md").write_text(text + "\n")
+    from .tabular import study_records, write_csv
+
+    write_csv(study_records(results), out / "study.csv")
     print(text)
-    print(f"wrote {out}/study.json, study.md")
+    print(f"wrote {out}/study.json, study.md, study.csv")
     return 0

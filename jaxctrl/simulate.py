@@ -84,6 +84,13 @@ class Trajectory(eqx.Module):
         """True when the solve succeeded and stayed finite."""
         return self.status == STATUS_OK
 
+    def to_pandas(self, flat: bool = False):
+        """A pandas DataFrame indexed by time, a column per (signal, joint) (needs pandas;
+        `jaxctrl.tabular.trajectory_frame`)."""
+        from .tabular import trajectory_frame
+
+        return trajectory_frame(self, flat=flat)
+
 
 @dataclasses.dataclass(frozen=True)
 class _Options:

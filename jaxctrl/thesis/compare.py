@@ -179,5 +179,17 @@ def write(result: dict, out: Path):
     serialisable = {**result, "controllers": {k: {kk: vv for kk, vv in v.items() if kk != "tau"}
                                               for k, v in result["controllers"].items()}}
     (out / "compare.json").write_text(json.dumps(serialisable, indent=2))
+    from ..tabular import compare_records, write_csv
+
+    write_csv(compare_records(result), out / "compare.csv")
     torque_boxplot(result, out / "torque_boxplot.png")
     return table
+
+
+def to_pandas(result: dict):
+    """The comparison as a DataFrame: a row per (controller, measure, link), jaxctrl beside the
+    thesis (the rows of compare.csv)."""
+    from ..tabular import compare_records
+    from ..tabular import to_pandas as frame
+
+    return frame(compare_records(result), "compare.to_pandas")

@@ -267,6 +267,13 @@ def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, 
     return results
 
 
+def to_pandas(results: dict):
+    """The tuning rows of a study as a DataFrame (the rows of study.csv)."""
+    from ..tabular import study_records, to_pandas as frame
+
+    return frame(study_records(results), "study.to_pandas")
+
+
 def format_tables(results: dict) -> str:
     lines = []
     for table, rows in results.items():

@@ -62,6 +62,12 @@ class TuneResult:
                     n_evals=self.n_evals, wall_s=self.wall_s, compile_s=self.compile_s,
                     n_diverged=self.n_diverged, devices=self.devices)
 
+    def to_pandas(self):
+        """The history as a pandas DataFrame, one row per iteration (needs pandas)."""
+        from ..tabular import history_records, to_pandas
+
+        return to_pandas(history_records(self), "TuneResult.to_pandas").set_index("iteration")
+
 
 class _ProgressChannel:
     """Where a compiled loop's host callback sends (iteration, best cost): one per compiled
