@@ -232,6 +232,12 @@ def _cmd_simulate(args):
     from . import controllers, scenarios
     from .simulate import simulate
 
+    from . import cli_checks as check
+
+    check.at_least("--save-every", args.save_every, 1)
+    check.positive("--t1", args.t1)
+    check.positive("--dt", args.dt)
+    check.output_dir("--out", args.out)
     overrides = {k: getattr(args, k) for k in ("t1", "dt") if getattr(args, k) is not None}
     scenario = scenarios.make(args.scenario, **overrides)
     given = _parse_gains(args.gain)
@@ -284,8 +290,12 @@ def _cmd_compare(args):
 
     from .cli_tune import parse_names
 
+    from . import cli_checks as check
+
     names = parse_names("--controllers", args.controllers, controllers.names(), "controllers",
                         _UsageError)
+    check.step_within(args.dt, args.t1)
+    check.output_dir("--out", args.out)
     compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt, substeps=args.substeps,
                            gains=args.gains)  # validates before anything compiles
     from tqdm import tqdm
@@ -317,10 +327,19 @@ def main(argv=None) -> int:
         _enable_compilation_cache()  # before anything compiles: JAX fixes the cache at its first use
         parser = _build_parser()
         args = parser.parse_args(argv)
+        if args.devices is not None and args.devices < 1:
+            raise _UsageError(f"--devices must be an integer >= 1, got {args.devices}")
         if args.command is None:
             parser.print_help()
             return 0
+        distributed = None
+        if args.command == "tune":
+            from . import distributed
+
+            distributed.check_arguments(args.coordinator, args.num_processes, args.process_id)
         _split_cpu(args.devices)
+        if distributed is not None and args.coordinator is not None:
+            distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         if args.command == "list":
             return _cmd_list(args)
         if args.command == "compare":

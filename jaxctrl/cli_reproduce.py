@@ -31,10 +31,15 @@ def cmd_reproduce(args, usage_error) -> int:
     from .thesis import reproduce as rep
     from .thesis.claims import update_reproduction
 
+    from . import cli_checks as check
+
     try:
         items = rep.select(args.selection)
     except ValueError as err:
         raise usage_error(str(err)) from None
+    check.output_dir("--out", args.out)
+    if args.update_reproduction:
+        check.output_file("--update-reproduction", args.update_reproduction)
     out = Path(args.out)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -123,6 +123,11 @@ def cmd_schedule(args, usage_error) -> int:
     from . import networks, schedule, stats, tune
     from .cli_tune import parse_names
 
+    from . import cli_checks as check
+
+    check.at_least("--seed", args.seed, 0)
+    check.at_least("--block-size", args.block_size, 1)
+    check.output_dir("--out", args.out)
     preset_name, preset = _preset(args)
     preset = preset or {}
     params = args.params or ",".join(preset.get("params", ()))

@@ -4,6 +4,7 @@
                  [--tuner pso,ga,nelder_mead,gradient] [--budget EVALS] [--seed K]
                  [--t1 T] [--dt DT] [--bounds a=LO:HI,...] [--out DIR]
                  [--checkpoint FILE] [--checkpoint-every K] [--resume]
+                 [--coordinator HOST:PORT --num-processes N --process-id I]
 
 With no arguments: `pidsmcb` on `two_link_ch3` (Kp, Ki, Kd, K_w, phi shared by both joints,
 ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each, in the
@@ -60,6 +61,11 @@ def add_parser(sub, usage_error):
                    help="iterations between checkpoints (default 5)")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                   help="run as one of several processes (JAX's multi-controller model): the "
+                        "address process 0 serves; with --num-processes and --process-id")
+    p.add_argument("--num-processes", type=int, default=None, metavar="N")
+    p.add_argument("--process-id", type=int, default=None, metavar="I")
     return p
 
 
@@ -130,7 +136,14 @@ def cmd_tune(args, usage_error) -> int:
 
     from . import tune
 
+    from . import cli_checks as check
+
     names = parse_names("--tuner", args.tuner, list(tune.TUNERS), "tuners", usage_error)
+    check.at_least("--seed", args.seed, 0)
+    check.at_least("--budget", args.budget, 1)
+    check.output_dir("--out", args.out)
+    if args.checkpoint:
+        check.output_file("--checkpoint", f"{args.checkpoint}.{names[0]}")
     if args.population is not None and args.population < 2:
         raise usage_error(f"--population must be an integer >= 2, got {args.population}")
     if args.checkpoint_every < 1:
@@ -216,7 +229,12 @@ def cmd_study(args, usage_error) -> int:
 
     from .thesis import study
 
+    from . import cli_checks as check
+
     tables = parse_names("--tables", args.tables, list(study.TABLES), "tables", usage_error)
+    check.positive("--t1", args.t1, allow_none=False)
+    check.at_least("--seed", args.seed, 0)
+    check.output_dir("--out", args.out)
     if args.budget < 15:
         raise usage_error(f"--budget must be >= 15 (one population), got {args.budget}")
 

@@ -46,7 +46,7 @@ import numpy as np
 
 from . import plants as _plants
 from ._custom_types import Array
-from ._validation import check_positive, check_unknown
+from ._validation import check_positive, check_unknown, is_concrete
 from .disturbances import (
     AbstractDisturbance,
     SinusoidalDisturbance,
@@ -112,6 +112,11 @@ class Scenario(eqx.Module):
             raise ValueError(
                 f"scenario {self.name!r}: parameter 't1' must be finite and > t0 = {self.t0}, "
                 f"got {self.t1}"
+            )
+        if is_concrete(self.dt) and float(self.dt) > self.t1 - self.t0:
+            raise ValueError(
+                f"scenario {self.name!r}: parameter 'dt' ({self.dt:g}) must not exceed the "
+                f"horizon t1 - t0 = {self.t1 - self.t0:g}"
             )
 
     @property

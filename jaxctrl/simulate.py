@@ -44,7 +44,7 @@ from . import fast_paths as _fast_paths
 from ._compile import filter_jit
 from ._custom_types import Array
 from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
-from ._validation import check_choice, check_positive
+from ._validation import check_choice, check_positive, is_concrete
 from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
@@ -145,6 +145,23 @@ def _under_reverse_mode(tree) -> bool:
     return any(reversed_(x) for x in jax.tree_util.tree_leaves(tree))
 
 
+def _under_forward_mode_only(tree) -> bool:
+    """Whether `tree` holds values that `jax.jvp` / `jax.jacfwd` differentiates, with no reverse
+    mode around them (then the forward-mode loops are the ones that work)."""
+    try:
+        from jax._src.interpreters.ad import JVPTracer, LinearizeTracer
+    except ImportError:
+        return False
+    forward = False
+    for x in jax.tree_util.tree_leaves(tree):
+        while isinstance(x, jax.core.Tracer):
+            if isinstance(x, LinearizeTracer):
+                return False
+            forward = forward or isinstance(x, JVPTracer)
+            x = getattr(x, "val", getattr(x, "primal", None))
+    return forward
+
+
 def _under_vmap() -> bool:
     """Whether this rollout is traced under `jax.vmap` (a batch of rollouts)."""
     try:
@@ -231,6 +248,8 @@ def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adap
         term, solver, ts[0], ts[-1], dt, y0, args=args,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
         max_steps=options.max_steps, throw=False,
+        # forward mode: diffrax's checkpointed adjoint is a custom_vjp, which jvp cannot enter
+        adjoint=diffrax.ForwardMode() if options.autodiff == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )
     failed = sol.result != diffrax.RESULTS.successful
     return sol.ys, failed
@@ -238,6 +257,26 @@ def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adap
 
 def _xla_options(args, dtype):
     return _fast_paths.compiler_options(dtype, args[2].fast_paths)
+
+
+_SINGULAR = 1e-12  # smallest / largest singular value of D(q0) below which D counts as singular
+
+
+def _mass_matrix_is_bad(plant, q0):
+    """True where D(q0) is non-finite or singular: bad plant parameters (or q0), which would
+    otherwise give a silently wrong rollout. Checked once, at the initial state: later, a
+    non-finite D comes from a diverging state, which `status` reports (and costs +inf)."""
+    if not hasattr(plant, "mass_matrix"):
+        return None
+    D = jax.lax.stop_gradient(plant.mass_matrix(jax.lax.stop_gradient(q0)))
+    finite = jnp.all(jnp.isfinite(D))
+    sv = jnp.linalg.svd(jnp.where(finite, D, jnp.eye(D.shape[0], dtype=D.dtype)), compute_uv=False)
+    return ~finite | (sv[-1] <= _SINGULAR * sv[0])
+
+
+def _mass_matrix_message(plant) -> str:
+    return (f"simulate: the mass matrix D(q0) of {type(plant).__name__} is singular or not finite "
+            "(check the plant's parameters and q0)")
 
 
 @filter_jit(options=_xla_options)  # equinox.filter_jit with the fast paths' XLA options
@@ -249,6 +288,9 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     dt = scenario.dt
     ts = t0 + jnp.arange(n_saves + 1, dtype=dtype) * (dt * options.save_every)
     y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
+    bad_mass_matrix = _mass_matrix_is_bad(scenario.plant, scenario.q0)
+    if bad_mass_matrix is not None:  # traced parameters: checked when the rollout runs
+        y0 = eqx.error_if(y0, bad_mass_matrix, _mass_matrix_message(scenario.plant))
     fast = _for_this_rollout(options.fast_paths, batched=_under_vmap())
     # a vmapped rollout's solver carries the state entry by entry (fast_paths.entries)
     layout = EntryLayout.of(y0) if fast.entry_state else None
@@ -337,7 +379,11 @@ def simulate(
     dtype: cast the scenario, controller and state to this floating dtype (e.g. float32).
     progress: a function of the completed fraction, called about 100 times (engine "scan").
     autodiff: "reverse" (default; `jax.grad` works) or "forward" (for `jax.jvp` / `jax.jacfwd`,
-        which diffrax's checkpointed stage loop does not support; reverse mode then does not).
+        with every solver and both engines: plain `lax` loops over the stages and, through
+        `diffeqsolve`, diffrax's `ForwardMode` adjoint; reverse mode then does not work). A
+        `jax.jvp` traced straight through `simulate` selects it by itself; inside `jax.jit` it
+        cannot be seen, so pass "forward" there (the default loops are reverse-mode ones, and
+        JAX then says "can't apply forward-mode autodiff (jvp) to a custom_vjp function").
     fast_paths: "auto" (the CPU fast paths on the CPU backend), True, False or a
         `jaxctrl.fast_paths.FastPaths` (see there); the values agree to rounding.
 
@@ -378,9 +424,16 @@ def simulate(
                              "torque_limit, noise) needs a fixed-step solver with engine='scan', "
                              f"got solver={solver!r}, engine={engine!r}")
         controller = Digital(controller, scenario.sampling, scenario.dt)
+    if autodiff == "reverse" and _under_forward_mode_only((scenario, controller)):
+        autodiff = "forward"  # a jvp seen here (outside jit) needs no option
     options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
                        int(max_steps), float(divergence_bound), progress, autodiff,
                        _fast_paths.resolve(fast_paths))
+    if is_concrete((scenario.plant, scenario.q0)):  # concrete parameters: refused before compiling
+        with jax.ensure_compile_time_eval():  # inside an outer jit too: computed now
+            bad = _mass_matrix_is_bad(scenario.plant, scenario.q0)
+        if bad is not None and bool(bad):
+            raise ValueError(_mass_matrix_message(scenario.plant))
     return _simulate(scenario, share_plant(controller, scenario.plant), options)
 
 

@@ -38,7 +38,7 @@ def test_simulate_writes_outputs(tmp_path, capsys):
     (["simulate", "--gain", "Kp"], "NAME=VALUE"),
     (["simulate", "--gain", "Kp=fast"], "not a number"),
     (["simulate", "--gain", "Kq=1"], "valid parameters"),
-    (["simulate", "--t1", "-2"], "'t1'"),
+    (["simulate", "--t1", "-2"], "--t1"),
     (["simulate", "--dt", "abc"], "invalid float"),
     (["simulate", "--save-every", "7", "--t1", "1"], "'save_every'"),
     (["list", "robots"], "invalid choice"),

@@ -342,3 +342,58 @@ def test_resume_without_a_checkpoint_is_an_error(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not a jaxctrl checkpoint" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _without_timings(result):
+    return {name: {k: v for k, v in r.items() if k not in ("wall_s", "compile_s")} | {
+        "history": {k: v for k, v in r["history"].items() if k != "wall_s"}} for name, r in result.items()}
+
+
+@pytest.mark.slow
+def test_two_processes_write_the_result_of_one_process(tmp_path):
+    """JAX's multi-controller model on this machine: 2 processes of 1 CPU device each, the
+    population sharded over both, against one process with the same 2 devices and with 1."""
+    env = dict(os.environ, JAXCTRL_CACHE_DIR=str(tmp_path / "xla"))
+    common = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--t1", "1.5", "--tuner", "pso",
+              "--population", "6", "--budget", "36", "--seed", "3", "--no-progress"]
+    port = _free_port()
+    procs = [subprocess.Popen([sys.executable, "-m", "jaxctrl.cli", "--devices", "1", *common,
+                               "--coordinator", f"127.0.0.1:{port}", "--num-processes", "2",
+                               "--process-id", str(i), "--out", str(tmp_path / f"p{i}")],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for i in range(2)]
+    for proc in procs:
+        _, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, err[-3000:]
+    one_two = _cli(["--devices", "2", *common, "--out", str(tmp_path / "one2")], env=env, timeout=600)
+    one_one = _cli(["--devices", "1", *common, "--out", str(tmp_path / "one1")], env=env, timeout=600)
+    assert one_two.returncode == 0 and one_one.returncode == 0, one_two.stderr + one_one.stderr
+    load = lambda d: json.loads((tmp_path / d / "result.json").read_text())  # noqa: E731
+    p0, p1, two, one = load("p0"), load("p1"), load("one2"), load("one1")
+    assert p0["pso"]["devices"] == 2 and one["pso"]["devices"] == 1
+    assert _without_timings(p0) == _without_timings(p1) == _without_timings(two)
+    # one device batches the same rollouts differently: equal to the last bits
+    np.testing.assert_allclose(p0["pso"]["history"]["best"], one["pso"]["history"]["best"], rtol=1e-12)
+    assert p0["pso"]["best_params"].keys() == one["pso"]["best_params"].keys()
+    for k, v in p0["pso"]["best_params"].items():
+        np.testing.assert_allclose(v, one["pso"]["best_params"][k], rtol=1e-12)
+
+
+def test_multi_process_flags_are_checked_before_anything_starts(tmp_path, monkeypatch, capsys):
+    from jaxctrl import cli
+
+    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    for extra, message in ((["--coordinator", "localhost:99999", "--num-processes", "2", "--process-id", "0"], "HOST:PORT"),
+                           (["--coordinator", "h:1234", "--num-processes", "2", "--process-id", "2"], "--process-id"),
+                           (["--coordinator", "h:1234"], "go together")):
+        assert cli.main(["tune", *extra, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err

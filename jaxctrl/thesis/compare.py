@@ -47,6 +47,9 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
     """
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"compare: parameter 'substeps' must be an integer >= 1, got {substeps!r}")
+    if not (np.isfinite(dt) and np.isfinite(t1) and 0 < dt < t1):
+        raise ValueError(f"compare: parameters 'dt' and 't1' must be finite with 0 < dt < t1, got "
+                         f"dt={dt!r}, t1={t1!r}")
     scn = scenarios.make(scenario_name, t1=t1, dt=dt / substeps)
     result = {"scenario": scenario_name, "t1": t1, "dt": dt, "substeps": substeps, "controllers": {}}
     devices = list(jax.devices()) if devices is None else list(devices)

@@ -24,6 +24,7 @@ NOTES.md items 10-12); the orderings are.
 
 from __future__ import annotations
 
+import math
 import time
 
 import jax
@@ -257,6 +258,8 @@ def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, 
         raise ValueError(f"study: unknown table(s) {unknown}; valid tables are {list(TABLES)}")
     if not isinstance(budget, int) or budget < 15:
         raise ValueError(f"study: parameter 'budget' must be an integer >= 15 (one population), got {budget!r}")
+    if not (isinstance(t1, (int, float)) and math.isfinite(t1) and t1 > 0):
+        raise ValueError(f"study: parameter 't1' must be a finite number > 0, got {t1!r}")
     results = {}
     start = time.perf_counter()
     for table in tables:

@@ -28,6 +28,7 @@ from jax import lax
 from .._cache import BoundedCache
 from .._compile import filter_jit
 from ..fast_paths.xla_options import setup_options
+from .. import distributed as _distributed
 from . import checkpoint as _checkpoint
 from ._base import AbstractTuner, Box
 from .batch import _compile, _evaluate, _value_key, auto_mode, fast_paths_of
@@ -81,7 +82,8 @@ class _ProgressChannel:
             self.sink(int(i), float(best))
 
 
-def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, channel):
+def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, channel,
+           replicated=None):
     def body(state, j):
         i = start + j
 
@@ -104,7 +106,10 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
 
         return lax.cond(i < n_iters, step, skip, state)
 
-    return lax.scan(body, state, jnp.arange(length))
+    out = lax.scan(body, state, jnp.arange(length))
+    if replicated is not None:  # several processes: every one holds the whole state
+        out = lax.with_sharding_constraint(out, replicated)
+    return out
 
 
 _COMPILED = BoundedCache(16)  # signature -> (compiled loop, its progress channel)
@@ -117,7 +122,7 @@ def _grad_mode(tuner, dim):
     return auto_mode(dim) if mode == "auto" else mode
 
 
-def _compiled_chunk(objective, args, length, n_devices, report):
+def _compiled_chunk(objective, args, length, n_devices, report, replicated=None):
     """The compiled chunk for this objective and these argument shapes, its progress channel
     (None without `report`), and the seconds spent compiling it.
 
@@ -132,14 +137,15 @@ def _compiled_chunk(objective, args, length, n_devices, report):
     signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
                  tuple(jax.tree_util.tree_leaves(static)),
                  jax.tree_util.tree_structure(static), _value_key(objective), length,
-                 n_devices, report)
+                 n_devices, report, replicated)
     cached = _COMPILED.get(signature)
     if cached is not None:
         return (*cached, 0.0)
     channel = _ProgressChannel() if report else None
 
     def chunk(tuner, box, state, key, start, n_iters):
-        return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, channel)
+        return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, channel,
+                      replicated)
 
     t0 = time.perf_counter()
     compiled = _compile(eqx.filter_jit(chunk).lower(*args), objective)
@@ -226,6 +232,10 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     n_devices = n_available if devices is None else int(devices)
     if not 1 <= n_devices <= n_available:
         raise ValueError(f"tune.run: parameter 'devices' must be in 1..{n_available}, got {devices!r}")
+    multi = _distributed.is_multiprocess()
+    if multi and n_devices != n_available:
+        raise ValueError(f"tune.run: with {jax.process_count()} processes the population is sharded "
+                         f"over all {n_available} devices; parameter 'devices' must be None")
     n_iters = int(n_iters)
     length = int(min(checkpoint_every, n_iters))
     key = key if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else jax.random.wrap_key_data(key)
@@ -245,19 +255,28 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         compile_s = header["compile_s"]
 
     args = (tuner, box, state, k_run, jnp.asarray(0), jnp.asarray(n_iters))
+    replicated = None
+    if multi:  # the same values in every process, as global arrays over all devices
+        devices_used = jax.devices()[:n_devices]
+        replicated = _distributed.replicated(devices_used)
+        args = _distributed.replicate(args, devices_used)
+        tuner, box, state, k_run = args[:4]
     sink, bar = _progress_sink(progress, n_iters, tuner.name)
     report = sink is not None and progress_every is None
     channel = None
     if next_iter < n_iters:  # a finished checkpoint needs no compiled loop
-        compiled, channel, spent = _compiled_chunk(objective, args, length, n_devices, report)
+        compiled, channel, spent = _compiled_chunk(objective, args, length, n_devices, report,
+                                                   replicated)
         compile_s += spent
     if channel is not None:
         channel.sink = sink
     try:
         while next_iter < n_iters:
             t0 = time.perf_counter()
-            state, (best, mean, n_div) = compiled(tuner, box, state, k_run,
-                                                  jnp.asarray(next_iter), jnp.asarray(n_iters))
+            counters = (jnp.asarray(next_iter), jnp.asarray(n_iters))
+            if multi:
+                counters = _distributed.replicate(counters, devices_used)
+            state, (best, mean, n_div) = compiled(tuner, box, state, k_run, *counters)
             jax.block_until_ready(state)
             jax.effects_barrier()
             dt = time.perf_counter() - t0
@@ -279,6 +298,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
             channel.sink = None
         if bar is not None:
             bar.close()
+    if multi:  # the result on this process's own device
+        tuner, state = _distributed.to_host((tuner, state))
     theta, best_j = (np.asarray(x) for x in _finish(tuner, objective, state))
     hist["n_evals"] = population * np.arange(1, n_iters + 1)
     return TuneResult(
