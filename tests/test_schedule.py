@@ -78,6 +78,11 @@ def test_an_interrupted_data_set_resumes_from_the_levels_done(small_dataset, tmp
     with pytest.raises(ValueError, match="different data set"):
         schedule.dataset(SCN, "pidsmcb", ["K_w", "phi"], LEVELS, tuner=PSO, n_iters=3, seed=4,
                          bounds=BOUNDS, block_size=2, checkpoint=path, resume=True, progress=False)
+    for foreign in (b"\x80\x04junk", b"[1, 2]"):  # a pickle, JSON of another shape
+        open(path, "wb").write(foreign)
+        with pytest.raises(ValueError, match="not a jaxctrl data-set checkpoint"):
+            schedule.dataset(SCN, "pidsmcb", ["K_w", "phi"], LEVELS, tuner=PSO, n_iters=3, seed=3,
+                             bounds=BOUNDS, block_size=2, checkpoint=path, resume=True, progress=False)
 
 
 def _anfis_models(ds):

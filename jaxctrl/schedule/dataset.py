@@ -180,8 +180,14 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
     costs = np.full(n_levels, np.nan)
     done = np.zeros(n_levels, bool)
     if checkpoint and resume and os.path.exists(checkpoint):
-        with open(checkpoint) as fh:
-            saved = json.load(fh)
+        try:
+            with open(checkpoint, encoding="utf-8") as fh:
+                saved = json.load(fh)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            saved = None
+        if not isinstance(saved, dict) or not isinstance(saved.get("rows"), dict):
+            raise ValueError(f"{owner}: {checkpoint!r} is not a jaxctrl data-set checkpoint; "
+                             "remove it or drop resume")
         if saved.get("signature") != signature:
             raise ValueError(f"{owner}: checkpoint {checkpoint!r} belongs to a different data set "
                              "(scenario, controller, levels, tuner or seed differ); remove it or drop resume")
