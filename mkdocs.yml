@@ -16,7 +16,7 @@ nav:
       - Tuning: api/tune.md
       - Gain scheduling and networks: api/schedule.md
       - Thesis reproduction: api/thesis.md
-      - Tables and digital loops: api/tabular.md
+      - Tables, digital loops, processes: api/tabular.md
 plugins:
   - search
   - mkdocstrings:
