@@ -43,12 +43,16 @@ from jax import lax
 from . import fast_paths as _fast_paths
 from ._compile import filter_jit
 from ._custom_types import Array
+from ._transforms import under_forward_mode_only as _under_forward_mode_only
+from ._transforms import under_reverse_mode as _under_reverse_mode
+from ._transforms import under_vmap as _under_vmap
 from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
 from ._validation import check_choice, check_positive, is_concrete
 from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
 from .plants import AbstractManipulator
+from .plants._base import mass_matrix_is_bad, mass_matrix_message
 from .scenarios import Scenario
 
 STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
@@ -126,49 +130,6 @@ def _for_this_rollout(fast, batched: bool):
     if batched:
         return fast
     return dataclasses.replace(fast, trig=False, entry_state=False)
-
-
-def _under_reverse_mode(tree) -> bool:
-    """Whether `tree` holds values that `jax.grad` (or `jax.vjp`) is differentiating."""
-    try:
-        from jax._src.interpreters.ad import LinearizeTracer
-    except ImportError:  # a JAX without it: no reverse-mode choice
-        return False
-
-    def reversed_(x):
-        while isinstance(x, jax.core.Tracer):
-            if isinstance(x, LinearizeTracer):
-                return True
-            x = getattr(x, "val", getattr(x, "primal", None))
-        return False
-
-    return any(reversed_(x) for x in jax.tree_util.tree_leaves(tree))
-
-
-def _under_forward_mode_only(tree) -> bool:
-    """Whether `tree` holds values that `jax.jvp` / `jax.jacfwd` differentiates, with no reverse
-    mode around them (then the forward-mode loops are the ones that work)."""
-    try:
-        from jax._src.interpreters.ad import JVPTracer, LinearizeTracer
-    except ImportError:
-        return False
-    forward = False
-    for x in jax.tree_util.tree_leaves(tree):
-        while isinstance(x, jax.core.Tracer):
-            if isinstance(x, LinearizeTracer):
-                return False
-            forward = forward or isinstance(x, JVPTracer)
-            x = getattr(x, "val", getattr(x, "primal", None))
-    return forward
-
-
-def _under_vmap() -> bool:
-    """Whether this rollout is traced under `jax.vmap` (a batch of rollouts)."""
-    try:
-        from jax.extend.core import unsafe_am_i_under_a_vmap_DO_NOT_USE as under_vmap
-        return bool(under_vmap())
-    except (ImportError, Exception):  # a JAX without it: treat as one rollout
-        return False
 
 
 def _sample(t, y, args):
@@ -259,26 +220,6 @@ def _xla_options(args, dtype):
     return _fast_paths.compiler_options(dtype, args[2].fast_paths)
 
 
-_SINGULAR = 1e-12  # smallest / largest singular value of D(q0) below which D counts as singular
-
-
-def _mass_matrix_is_bad(plant, q0):
-    """True where D(q0) is non-finite or singular: bad plant parameters (or q0), which would
-    otherwise give a silently wrong rollout. Checked once, at the initial state: later, a
-    non-finite D comes from a diverging state, which `status` reports (and costs +inf)."""
-    if not hasattr(plant, "mass_matrix"):
-        return None
-    D = jax.lax.stop_gradient(plant.mass_matrix(jax.lax.stop_gradient(q0)))
-    finite = jnp.all(jnp.isfinite(D))
-    sv = jnp.linalg.svd(jnp.where(finite, D, jnp.eye(D.shape[0], dtype=D.dtype)), compute_uv=False)
-    return ~finite | (sv[-1] <= _SINGULAR * sv[0])
-
-
-def _mass_matrix_message(plant) -> str:
-    return (f"simulate: the mass matrix D(q0) of {type(plant).__name__} is singular or not finite "
-            "(check the plant's parameters and q0)")
-
-
 @filter_jit(options=_xla_options)  # equinox.filter_jit with the fast paths' XLA options
 def _simulate(scenario: Scenario, controller: AbstractController, options: _Options):
     n_steps = scenario.n_steps
@@ -288,9 +229,9 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     dt = scenario.dt
     ts = t0 + jnp.arange(n_saves + 1, dtype=dtype) * (dt * options.save_every)
     y0 = (scenario.plant.initial_state(scenario.q0, scenario.qd0), controller.init(scenario))
-    bad_mass_matrix = _mass_matrix_is_bad(scenario.plant, scenario.q0)
+    bad_mass_matrix = mass_matrix_is_bad(scenario.plant, scenario.q0)
     if bad_mass_matrix is not None:  # traced parameters: checked when the rollout runs
-        y0 = eqx.error_if(y0, bad_mass_matrix, _mass_matrix_message(scenario.plant))
+        y0 = eqx.error_if(y0, bad_mass_matrix, mass_matrix_message(scenario.plant))
     fast = _for_this_rollout(options.fast_paths, batched=_under_vmap())
     # a vmapped rollout's solver carries the state entry by entry (fast_paths.entries)
     layout = EntryLayout.of(y0) if fast.entry_state else None
@@ -431,9 +372,9 @@ def simulate(
                        _fast_paths.resolve(fast_paths))
     if is_concrete((scenario.plant, scenario.q0)):  # concrete parameters: refused before compiling
         with jax.ensure_compile_time_eval():  # inside an outer jit too: computed now
-            bad = _mass_matrix_is_bad(scenario.plant, scenario.q0)
+            bad = mass_matrix_is_bad(scenario.plant, scenario.q0)
         if bad is not None and bool(bad):
-            raise ValueError(_mass_matrix_message(scenario.plant))
+            raise ValueError(mass_matrix_message(scenario.plant))
     return _simulate(scenario, share_plant(controller, scenario.plant), options)
 
 

@@ -13,7 +13,9 @@ tau = tau_control + tau_d (the convention of Eq. 3.24, "input torque disturbance
 from __future__ import annotations
 
 import abc
+
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from .._custom_types import Matrix, Vector
@@ -123,3 +125,23 @@ def make_friction(owner: str, friction, n_dof: int, default: Friction) -> Fricti
         f"{owner}: parameter 'friction' must be a jaxctrl.Friction, True/None (thesis default) "
         f"or False (frictionless), got {friction!r}"
     )
+
+
+_SINGULAR = 1e-12  # smallest / largest singular value of D(q0) below which D counts as singular
+
+
+def mass_matrix_is_bad(plant, q0):
+    """True where D(q0) is non-finite or singular: bad plant parameters (or q0), which would
+    otherwise give a silently wrong rollout. Checked once, at the initial state: later, a
+    non-finite D comes from a diverging state, which `status` reports (and costs +inf)."""
+    if not hasattr(plant, "mass_matrix"):
+        return None
+    D = jax.lax.stop_gradient(plant.mass_matrix(jax.lax.stop_gradient(q0)))
+    finite = jnp.all(jnp.isfinite(D))
+    sv = jnp.linalg.svd(jnp.where(finite, D, jnp.eye(D.shape[0], dtype=D.dtype)), compute_uv=False)
+    return ~finite | (sv[-1] <= _SINGULAR * sv[0])
+
+
+def mass_matrix_message(plant) -> str:
+    return (f"simulate: the mass matrix D(q0) of {type(plant).__name__} is singular or not finite "
+            "(check the plant's parameters and q0)")
