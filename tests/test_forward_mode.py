@@ -12,7 +12,8 @@ from jaxctrl._solvers import FIXED_STEP, SOLVERS
 # an initial error, so that the cost depends on the gains from the first step
 SCN = jaxctrl.scenarios.make("two_link_ch3", t1=0.3, dt=1e-2, q0=[0.1, 0.9])
 COMBINATIONS = [(s, e) for s in SOLVERS for e in (("scan", "diffeqsolve") if s in FIXED_STEP else ("diffeqsolve",))]
-DEFAULT_SET = {("rk4", "scan"), ("rk4_erk", "scan"), ("tsit5", "diffeqsolve")}  # the rest: -m slow
+# the default suite: the scan engine here, diffeqsolve in the jacfwd test below; the rest: -m slow
+DEFAULT_SET = {("rk4", "scan")}
 
 
 def _cost(kp, solver, engine, autodiff):

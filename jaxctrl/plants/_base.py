@@ -127,19 +127,22 @@ def make_friction(owner: str, friction, n_dof: int, default: Friction) -> Fricti
     )
 
 
-_SINGULAR = 1e-12  # smallest / largest singular value of D(q0) below which D counts as singular
+_SINGULAR = 1e-12  # |det D| / prod of its rows' norms (Hadamard's bound) below which D is singular
 
 
 def mass_matrix_is_bad(plant, q0):
     """True where D(q0) is non-finite or singular: bad plant parameters (or q0), which would
     otherwise give a silently wrong rollout. Checked once, at the initial state: later, a
-    non-finite D comes from a diverging state, which `status` reports (and costs +inf)."""
+    non-finite D comes from a diverging state, which `status` reports (and costs +inf).
+    |det D| <= prod_i ||D_i|| (Hadamard), with equality for orthogonal rows: the ratio is a
+    scale-free measure of how close D is to singular, cheap for the few joints of an arm."""
     if not hasattr(plant, "mass_matrix"):
         return None
     D = jax.lax.stop_gradient(plant.mass_matrix(jax.lax.stop_gradient(q0)))
     finite = jnp.all(jnp.isfinite(D))
-    sv = jnp.linalg.svd(jnp.where(finite, D, jnp.eye(D.shape[0], dtype=D.dtype)), compute_uv=False)
-    return ~finite | (sv[-1] <= _SINGULAR * sv[0])
+    D = jnp.where(finite, D, jnp.eye(D.shape[0], dtype=D.dtype))
+    bound = jnp.prod(jnp.linalg.norm(D, axis=1))
+    return ~finite | ~(jnp.abs(jnp.linalg.det(D)) > _SINGULAR * bound)
 
 
 def mass_matrix_message(plant) -> str:
