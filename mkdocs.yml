@@ -7,6 +7,8 @@ theme:
   features: [navigation.sections, content.code.copy]
 nav:
   - Home: index.md
+  - Command line: cli.md
+  - Performance: performance.md
   - API reference:
       - Simulation: api/simulate.md
       - Plants: api/plants.md
