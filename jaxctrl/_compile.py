@@ -1,11 +1,17 @@
-"""`filter_jit`: jaxctrl's compiled entry points, with the XLA options of the fast paths.
+"""`filter_jit`: jaxctrl's compiled entry points.
 
-Like `equinox.filter_jit` (arrays traced, everything else static) for positional arguments,
-with three differences: the executable is compiled with the options a function of the
-arguments chooses (`jaxctrl.fast_paths.xla_options`); array arguments that are the same object
-(a controller's model that is the scenario's plant) are passed once, so that inside the trace
-they are one value; and called with traced arguments (inside another jit, vmap or grad) the
-function is traced in place, not as a nested jit that an outer `vmap` would trace twice.
+Like `equinox.filter_jit` (arrays traced, everything else static), with two differences:
+
+- array arguments that are the same object (a controller's model that is the scenario's
+  plant) are passed once, so that inside the trace they are one value (the closed loop then
+  recognises the controller's model as the plant, `jaxctrl.simulate.share_plant`);
+- `compiler_options=` (a dict of XLA options, e.g. `jaxctrl.compiler_options()`) compiles the
+  call ahead of time with them. Options apply to a compilation, so they can take effect only
+  on a call that is not inside another transformation; there they are refused with a
+  `ValueError` (pass them to your own `jax.jit` instead), never dropped.
+
+Called inside `jit`, `vmap` or `grad`, the function is an ordinary nested `jax.jit`, which
+the outer transformation goes through.
 """
 
 from __future__ import annotations
@@ -16,8 +22,10 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._cache import distinct_leaves
-from .fast_paths import compiler_options
+from ._cache import BoundedCache, distinct_leaves
+from ._validation import is_concrete
+
+_MAX_EXECUTABLES = 32
 
 
 def tree_float_dtype(tree):
@@ -51,49 +59,68 @@ class _Static:
                 and self.leaves == other.leaves and self.slots == other.slots)
 
 
-def _top_level() -> bool:
-    """Whether no JAX transformation is tracing (JAX accepts compiler options only on a
-    top-level jit; nested inside another transformation, the outer compilation decides)."""
-    try:
-        from jax._src import core
-        return bool(core.trace_state_clean())
-    except (ImportError, AttributeError):  # a JAX without this internal: never pass options
-        return False
+def _abstract_key(values):
+    return tuple((tuple(jnp.shape(x)), str(jnp.result_type(x)),
+                  bool(getattr(x, "weak_type", False))) for x in values)
 
 
-def _default_options(args, dtype):
-    return compiler_options(dtype)
-
-
-def filter_jit(fun=None, *, options=_default_options):
-    """`fun` compiled as described in the module docstring; `options(args, dtype)` gives the
-    XLA options for the arguments and their floating dtype."""
-    if fun is None:
-        return functools.partial(filter_jit, options=options)
-    jitted = {}
+def filter_jit(fun):
+    """`fun` compiled as described in the module docstring."""
 
     def traced(distinct, static):
         treedef, slots = static.slots
         dynamic = jax.tree_util.tree_unflatten(treedef, [distinct[s] for s in slots])
         return fun(*eqx.combine(dynamic, static.tree()))
 
+    jitted = jax.jit(traced, static_argnums=1)
+    executables = BoundedCache(_MAX_EXECUTABLES)
+
     @functools.wraps(fun)
-    def call(*args):
+    def call(*args, compiler_options=None):
         dynamic, static = eqx.partition(args, eqx.is_array)
         leaves, treedef = jax.tree_util.tree_flatten(dynamic)
-        if any(isinstance(x, jax.core.Tracer) for x in leaves):
-            return fun(*args)
-        chosen = options(args, tree_float_dtype(dynamic)) if _top_level() else None
-        key = tuple(sorted(chosen.items())) if chosen else ()
-        if key not in jitted:
-            jitted[key] = jax.jit(traced, static_argnums=1, compiler_options=chosen)
         distinct, slots = distinct_leaves(leaves)
         spec = _Static(static, (treedef, slots))
-        return jitted[key](distinct, spec)
+        if not compiler_options:
+            return jitted(distinct, spec)
+        if not is_concrete(distinct):
+            raise ValueError(
+                f"{fun.__name__}: parameter 'compiler_options' cannot take effect inside jit, "
+                "vmap or grad (the outer compilation decides); pass them to your own jax.jit "
+                "(jax.jit(f).lower(...).compile(options)) and leave them out here")
+        key = (spec, _abstract_key(distinct), tuple(sorted(compiler_options.items())))
+        executable = executables.get(key)
+        if executable is None:
+            executable = jitted.lower(distinct, spec).compile(dict(compiler_options))
+            executables.put(key, executable)
+        return executable(distinct)
 
     def cache_size() -> int:
-        """How many compilations this function holds (JAX's own cache, per option set)."""
-        return sum(j._cache_size() for j in jitted.values())
+        """How many compilations this function holds (JAX's own cache and the ahead-of-time
+        executables)."""
+        return jitted._cache_size() + len(executables)
 
     call.cache_size = cache_size
+    return call
+
+
+def jit_with_options(fun, options=None):
+    """`jax.jit(fun)` compiled ahead of time with the XLA `options` (None: XLA's defaults) at
+    its first call for each argument structure and shape (`jax.jit`'s own `compiler_options=`
+    is newer than the JAX versions jaxctrl supports). Array arguments only."""
+    jitted = jax.jit(fun)
+    if not options:
+        return jitted
+    executables = BoundedCache(_MAX_EXECUTABLES)
+
+    @functools.wraps(fun)
+    def call(*args):
+        leaves, treedef = jax.tree_util.tree_flatten(args)
+        key = (treedef, _abstract_key(leaves))
+        executable = executables.get(key)
+        if executable is None:
+            executable = jitted.lower(*args).compile(dict(options))
+            executables.put(key, executable)
+        return executable(*args)
+
     return call

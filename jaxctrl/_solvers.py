@@ -3,9 +3,10 @@
 Fixed-step solvers: diffrax's explicit Runge-Kutta tableaus (Heun, Midpoint, Ralston; the
 classical RK4 tableau of Kutta 1901, which diffrax does not ship, defined here as a
 `diffrax.ButcherTableau`) and diffrax's own `Euler`. With the fast path "unrolled_stages" on
-(`jaxctrl.fast_paths`), a small vector field's stages are laid out at trace time
+(`jaxctrl.fast_paths`), their stages are laid out at trace time
 (`jaxctrl.fast_paths.unrolled_erk.UnrolledERK`); otherwise diffrax's `AbstractERK` evaluates
 them in its stage loop. "rk4_erk" always keeps the stage loop, "rk4_unrolled" always unrolls.
+`simulate` also takes any diffrax solver object as it is (`solver=diffrax.Heun()`).
 
 Adaptive solvers (Tsit5, Dopri5, Dopri8, Bosh3) are diffrax's, with their embedded error
 estimates.
@@ -62,19 +63,26 @@ def solver_names() -> list[str]:
     return list(SOLVERS)
 
 
-def make_solver(name: str, autodiff: str = "reverse", vector_field_eqns: int = 0,
-                fast_paths: FastPaths = FastPaths()):
-    """Solver `name` for a vector field of `vector_field_eqns` jaxpr equations.
+def is_adaptive(solver) -> bool:
+    """Whether a solver runs with a step-size controller by default: the adaptive names. A
+    diffrax solver object takes fixed steps unless `simulate` is given a
+    `stepsize_controller` (diffrax's own default, `ConstantStepSize`)."""
+    return isinstance(solver, str) and solver in ADAPTIVE
+
+
+def make_solver(name, autodiff: str = "reverse", fast_paths: FastPaths = FastPaths()):
+    """The diffrax solver for `name` (a diffrax solver object is returned as it is).
 
     "heun", "midpoint", "ralston", "rk4": stages unrolled (`UnrolledERK`) when the fast path
-    "unrolled_stages" is on and the vector field has at most `fast_paths.unroll_max_eqns`
-    equations, else diffrax's `AbstractERK` stage loop (the same numbers to rounding);
-    "rk4_unrolled" and "rk4_erk" force one form. diffrax's stage loop (and the adaptive
-    solvers') is a checkpointed while loop, which reverse mode needs and forward mode
+    "unrolled_stages" is on, else diffrax's `AbstractERK` stage loop (the same numbers to
+    rounding); "rk4_unrolled" and "rk4_erk" force one form. diffrax's stage loop (and the
+    adaptive solvers') is a checkpointed while loop, which reverse mode needs and forward mode
     (jax.jvp, jax.jacfwd) cannot go through; `autodiff="forward"` selects a plain
     `lax.while_loop` over the stages for them (no reverse mode then). The unrolled form
     supports both modes either way.
     """
+    if not isinstance(name, str):
+        return name
     tie = fast_paths.tie_last_stage
     if name == "euler":
         return diffrax.Euler()
@@ -82,7 +90,7 @@ def make_solver(name: str, autodiff: str = "reverse", vector_field_eqns: int = 0
         return UnrolledERK.from_tableau(_rk4_tableau, 4, tie)
     if name in _TABLEAU_SOLVERS:
         (tableau, order), looped = _TABLEAU_SOLVERS[name]
-        if fast_paths.unrolled_stages and vector_field_eqns <= fast_paths.unroll_max_eqns:
+        if fast_paths.unrolled_stages:
             return UnrolledERK.from_tableau(tableau, order, tie)
         cls = looped
     else:

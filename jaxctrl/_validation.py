@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from typing import Iterable
 
+import equinox as eqx
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -66,3 +68,14 @@ def check_unknown(owner: str, given: Iterable[str], allowed: Iterable[str]) -> N
         raise ValueError(
             f"{owner}: unknown parameter(s) {unknown}; valid parameters are {allowed}"
         )
+
+
+def check_time_grid(owner: str, ts):
+    """`ts` if it is strictly increasing, else an error naming `owner` (ValueError for a
+    concrete grid; for a traced one, an `eqx.error_if` raised when the computation runs)."""
+    message = f"{owner}: parameter 'ts' must be strictly increasing"
+    if is_concrete(ts):
+        if not np.all(np.diff(np.asarray(ts)) > 0):
+            raise ValueError(message)
+        return ts
+    return eqx.error_if(ts, jnp.any(jnp.diff(ts) <= 0), message)

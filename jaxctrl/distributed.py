@@ -41,17 +41,21 @@ def initialize(coordinator: str, num_processes: int, process_id: int) -> None:
     """Join the run coordinated at `coordinator` ("HOST:PORT", served by process 0) as
     `process_id` of `num_processes`: before anything has run on JAX's backend."""
     check_arguments(coordinator, num_processes, process_id)
-    from .cli import _backend_started
-
-    if _backend_started():
-        raise ValueError("distributed.initialize: JAX's backend has already started in this "
-                         "process; call it first (before any computation)")
+    message = ("distributed.initialize: JAX's backend has already started in this process; "
+               "call it first (before any computation)")
     try:
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    except RuntimeError:  # JAX refuses the option once its backend runs
+        raise ValueError(message) from None
     except Exception:  # a JAX without the option: its default collectives
         pass
-    jax.distributed.initialize(coordinator_address=coordinator, num_processes=int(num_processes),
-                               process_id=int(process_id))
+    try:
+        jax.distributed.initialize(coordinator_address=coordinator,
+                                   num_processes=int(num_processes), process_id=int(process_id))
+    except RuntimeError as error:
+        if "before" in str(error) or "initialized" in str(error):
+            raise ValueError(message) from error
+        raise
 
 
 def is_multiprocess() -> bool:

@@ -27,18 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._custom_types import Array
-from ._validation import is_concrete
-
-
-def check_time_grid(owner: str, ts):
-    """`ts` if it is strictly increasing, else an error naming `owner` (ValueError for a
-    concrete grid; for a traced one, an `eqx.error_if` raised when the computation runs)."""
-    message = f"{owner}: parameter 'ts' must be strictly increasing"
-    if is_concrete(ts):
-        if not np.all(np.diff(np.asarray(ts)) > 0):
-            raise ValueError(message)
-        return ts
-    return eqx.error_if(ts, jnp.any(jnp.diff(ts) <= 0), message)
+from ._validation import check_time_grid as check_time_grid
+from .step_info import step_info as step_info
 
 
 def _trapezoid(ts, y):
@@ -149,4 +139,3 @@ def nonsingular_tsm_reaching_time(e0, lam, omega1, omega2) -> Array:
     return p * jnp.abs(e0) ** (1 - q / p) / ((p - q) * lam ** (q / p))
 
 
-from .step_info import step_info as step_info  # noqa: E402  (it uses check_time_grid)

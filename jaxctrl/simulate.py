@@ -12,9 +12,13 @@ each block of `save_every` steps). Engine
 same numbers; tested). Adaptive solvers (Tsit5, Dopri5, Dopri8, Bosh3) use `diffeqsolve` with a
 PID step-size controller and save on the same grid.
 
-The vector field goes through the rewriter of `jaxctrl.fast_paths` (the CPU fast paths, one
-switch: `fast_paths=`), and a controller whose model equals the scenario's plant is given the
-plant itself, so that D(q), C, G are computed once per evaluation for both.
+The closed loop evaluates the plant's model terms once per vector-field evaluation
+(`AbstractManipulator.at_state`: D(q), C(q, qd) qd, G(q), F(qd)) and hands them to the
+controller wherever its nominal model is the plant itself. The CPU fast paths
+(`jaxctrl.fast_paths`, one switch: `fast_paths=`) are the functions of
+`jaxctrl.fast_paths.kernels` that plants and controllers call, made active for this rollout's
+trace, and two explicit choices of the loop: unrolled Runge-Kutta stages, and for a rollout
+the caller declares `batched=True` the state carried entry by entry.
 
 A failed solve is a result, not an exception: `Trajectory.status` is 0 on success, 1 when the
 state became non-finite or left the `divergence_bound` (|q| or |qd| > 1e6 by default), 2 when
@@ -43,10 +47,7 @@ from jax import lax
 from . import fast_paths as _fast_paths
 from ._compile import filter_jit
 from ._custom_types import Array
-from ._transforms import under_forward_mode_only as _under_forward_mode_only
-from ._transforms import under_reverse_mode as _under_reverse_mode
-from ._transforms import under_vmap as _under_vmap
-from ._solvers import ADAPTIVE, FIXED_STEP, SOLVERS, make_solver
+from ._solvers import SOLVERS, is_adaptive, make_solver
 from ._validation import check_choice, check_positive, is_concrete
 from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
@@ -98,7 +99,8 @@ class Trajectory(eqx.Module):
 
 @dataclasses.dataclass(frozen=True)
 class _Options:
-    solver: str
+    solver: object  # a name of `_solvers.SOLVERS` or a diffrax solver
+    stepsize_controller: object  # None (the solver's default) or a diffrax controller
     engine: str
     save_every: int
     rtol: float
@@ -108,13 +110,39 @@ class _Options:
     progress: Optional[Callable[[float], None]]
     autodiff: str = "reverse"
     fast_paths: _fast_paths.FastPaths = _fast_paths.FastPaths()
+    batched: bool = False
+
+
+def _same_arm(model, plant) -> bool:
+    """Whether `model` is `plant` inside this trace: the same type and structure, every array
+    leaf the same value (`share_plant` and `filter_jit` pass a shared array once)."""
+    if model is plant:
+        return True
+    if type(model) is not type(plant):
+        return False
+    a, tree_a = jax.tree_util.tree_flatten(model)
+    b, tree_b = jax.tree_util.tree_flatten(plant)
+    return tree_a == tree_b and all(x is y for x, y in zip(a, b))
+
+
+def _evaluated(scenario, controller, measurement):
+    """(the plant, the controller) with the plant's model terms evaluated once at the measured
+    state and given to every model of the controller that is the plant."""
+    plant = scenario.plant
+    if not isinstance(plant, AbstractManipulator):
+        return plant, controller
+    here = plant.at_state(measurement.q, measurement.qd)
+    controller = jax.tree_util.tree_map(
+        lambda m: here if isinstance(m, AbstractManipulator) and _same_arm(m, plant) else m,
+        controller, is_leaf=lambda x: isinstance(x, AbstractManipulator))
+    return here, controller
 
 
 def _closed_loop(t, y, args):
     scenario, controller = args
     plant_state, ctrl_state = y
-    plant = scenario.plant
-    m = Measurement(*plant.measure(plant_state))
+    m = Measurement(*scenario.plant.measure(plant_state))
+    plant, controller = _evaluated(scenario, controller, m)
     ref = scenario.reference(t)
     tau = controller(t, m, ref, ctrl_state)
     tau_d = scenario.disturbance(t, plant.n_dof)
@@ -123,20 +151,12 @@ def _closed_loop(t, y, args):
     return d_plant, d_ctrl
 
 
-def _for_this_rollout(fast, batched: bool):
-    """The fast paths that pay for this rollout: "trig" and "entry_state" under `vmap` only.
-    For one rollout XLA's scalar sin/cos is faster than the polynomial (which XLA copies into
-    every fused loop that reads it), and one array per entry only adds loops."""
-    if batched:
-        return fast
-    return dataclasses.replace(fast, trig=False, entry_state=False)
-
-
 def _sample(t, y, args):
     """Signals recorded at one saved time."""
     scenario, controller = args
     plant_state, ctrl_state = y
     m = Measurement(*scenario.plant.measure(plant_state))
+    _, controller = _evaluated(scenario, controller, m)
     ref = scenario.reference(t)
     tau = controller(t, m, ref, ctrl_state)
     return dict(
@@ -199,12 +219,11 @@ def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress,
     return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
 
 
-def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adaptive):
-    controller = (
-        diffrax.PIDController(rtol=options.rtol, atol=options.atol)
-        if adaptive
-        else diffrax.ConstantStepSize()
-    )
+def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options):
+    controller = options.stepsize_controller
+    if controller is None:
+        controller = (diffrax.PIDController(rtol=options.rtol, atol=options.atol)
+                      if is_adaptive(options.solver) else diffrax.ConstantStepSize())
     sol = diffrax.diffeqsolve(
         term, solver, ts[0], ts[-1], dt, y0, args=args,
         saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
@@ -216,11 +235,7 @@ def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options, adap
     return sol.ys, failed
 
 
-def _xla_options(args, dtype):
-    return _fast_paths.compiler_options(dtype, args[2].fast_paths)
-
-
-@filter_jit(options=_xla_options)  # equinox.filter_jit with the fast paths' XLA options
+@filter_jit  # equinox.filter_jit, a shared array passed once
 def _simulate(scenario: Scenario, controller: AbstractController, options: _Options):
     n_steps = scenario.n_steps
     n_saves = n_steps // options.save_every
@@ -232,25 +247,22 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     bad_mass_matrix = mass_matrix_is_bad(scenario.plant, scenario.q0)
     if bad_mass_matrix is not None:  # traced parameters: checked when the rollout runs
         y0 = eqx.error_if(y0, bad_mass_matrix, mass_matrix_message(scenario.plant))
-    fast = _for_this_rollout(options.fast_paths, batched=_under_vmap())
-    # a vmapped rollout's solver carries the state entry by entry (fast_paths.entries)
+    fast = options.fast_paths.for_rollout(options.batched)
+    with _fast_paths.kernels.active(fast):  # the kernels' fast forms for this trace
+        return _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves)
+
+
+def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
+    # a batched rollout's solver carries the state entry by entry (fast_paths.entries)
     layout = EntryLayout.of(y0) if fast.entry_state else None
     if layout is not None:
         y0 = layout.split(y0)
-        loop = lambda t, y, args: layout.split(_closed_loop(t, layout.join(y), args))  # noqa: E731
+        vector_field = lambda t, y, args: layout.split(_closed_loop(t, layout.join(y), args))  # noqa: E731
     else:
-        loop = _closed_loop
-    vector_field = _fast_paths.rewrite(loop, fast)
+        vector_field = _closed_loop
     term = diffrax.ODETerm(vector_field)
     args = (scenario, controller)
-    # the vector field's size (equations traced, nothing compiled) picks the stage layout
-    # (this trace is the one the RK stages reuse)
-    vf_size = vector_field.equation_count(t0, y0, args)
-    if fast.unrolled_stages and _under_reverse_mode(args):
-        # an unrolled adjoint of a large vector field compiles and runs slower than the loop's
-        rewritten = vector_field.rewritten_equation_count(t0, y0, args)
-        fast = dataclasses.replace(fast, unrolled_stages=rewritten <= fast.unroll_max_eqns_reverse)
-    solver = make_solver(options.solver, options.autodiff, vf_size, fast)
+    solver = make_solver(options.solver, options.autodiff, fast)
     failed = jnp.array(False)
     jump = None
     if isinstance(controller, Digital):
@@ -261,16 +273,14 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
             y = (plant_state, controller.sample(t, m, scenario.reference(t), ctrl_state))
             return layout.split(y) if layout is not None else y
         jump = (controller.period_steps, sample_at)
-    if options.solver in FIXED_STEP and options.engine == "scan":
+    if _scanned(options.solver, options.stepsize_controller, options.engine):
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
                            options.progress, jump)
     else:
-        ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options,
-                                          adaptive=options.solver in ADAPTIVE)
+        ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options)
     if layout is not None:
         ys = jax.vmap(layout.join)(ys)
-    sample = _fast_paths.rewrite(_sample, fast)
-    signals = jax.vmap(lambda t, y: sample(t, y, args))(ts, ys)
+    signals = jax.vmap(lambda t, y: _sample(t, y, args))(ts, ys)
     bounded = (jnp.max(jnp.abs(signals["q"])) <= options.divergence_bound) & (
         jnp.max(jnp.abs(signals["qd"])) <= options.divergence_bound)
     finite = _all_finite(ys) & _all_finite(signals["tau"]) & bounded
@@ -280,6 +290,11 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
         tau=signals["tau"], tau_d=signals["tau_d"], outputs=signals["outputs"],
         controller_state=ys[1], status=status.astype(jnp.int32),
     )
+
+
+def _scanned(solver, stepsize_controller, engine) -> bool:
+    """Whether the rollout steps in `lax.scan` (fixed steps, engine "scan")."""
+    return engine == "scan" and stepsize_controller is None and not is_adaptive(solver)
 
 
 def _cast(tree, dtype):
@@ -295,7 +310,8 @@ def simulate(
     scenario: Scenario,
     controller: AbstractController,
     *,
-    solver: str = "rk4",
+    solver="rk4",
+    stepsize_controller=None,
     engine: str = "scan",
     save_every: int = 1,
     rtol: float = 1e-8,
@@ -305,38 +321,63 @@ def simulate(
     dtype=None,
     progress: Optional[Callable[[float], None]] = None,
     autodiff: str = "reverse",
+    batched: bool = False,
     fast_paths="auto",
+    compiler_options: Optional[dict] = None,
 ) -> Trajectory:
     """Simulate `controller` on `scenario` over [t0, t1]; returns a `Trajectory`.
 
-    solver: fixed step "rk4" (default), "euler", "heun", "midpoint", "ralston" at
-        `scenario.dt` (stages unrolled for small vector fields, see `_solvers.make_solver`),
-        "rk4_unrolled", "rk4_erk" (RK4 on diffrax's stage loop); adaptive
-        "tsit5", "dopri5", "dopri8", "bosh3" (PID step-size controller, `rtol`, `atol`,
-        initial step `scenario.dt`, at most `max_steps` steps).
+    solver: a name, fixed step "rk4" (default), "euler", "heun", "midpoint", "ralston" at
+        `scenario.dt` (stages unrolled with the fast paths, see `_solvers.make_solver`),
+        "rk4_unrolled", "rk4_erk" (RK4 on diffrax's stage loop); adaptive "tsit5", "dopri5",
+        "dopri8", "bosh3" (PID step-size controller, `rtol`, `atol`, initial step
+        `scenario.dt`, at most `max_steps` steps); or any diffrax solver object, stepped at
+        `scenario.dt` unless a `stepsize_controller` is given (`solver=diffrax.Heun()` gives
+        the numbers of `solver="heun"`).
+    stepsize_controller: a diffrax step-size controller (e.g. `diffrax.PIDController(rtol=
+        1e-6, atol=1e-8)`): the solve goes through `diffrax.diffeqsolve` with it.
     engine: "scan" (fixed-step solvers stepped in `lax.scan`) or "diffeqsolve".
     save_every: record every k-th step (the number of steps must be a multiple of k).
     divergence_bound: a rollout whose |q| or |qd| exceeds it is reported diverged (status 1).
     dtype: cast the scenario, controller and state to this floating dtype (e.g. float32).
     progress: a function of the completed fraction, called about 100 times (engine "scan").
-    autodiff: "reverse" (default; `jax.grad` works) or "forward" (for `jax.jvp` / `jax.jacfwd`,
-        with every solver and both engines: plain `lax` loops over the stages and, through
-        `diffeqsolve`, diffrax's `ForwardMode` adjoint; reverse mode then does not work). A
-        `jax.jvp` traced straight through `simulate` selects it by itself; inside `jax.jit` it
-        cannot be seen, so pass "forward" there (the default loops are reverse-mode ones, and
-        JAX then says "can't apply forward-mode autodiff (jvp) to a custom_vjp function").
+    autodiff: "reverse" (default; `jax.grad` works) or "forward" (for `jax.jvp` /
+        `jax.jacfwd`, with every solver and both engines: plain `lax` loops over diffrax's
+        stages and, through `diffeqsolve`, diffrax's `ForwardMode` adjoint; reverse mode then
+        does not work). With the default, a jvp through diffrax's stage loop or `diffeqsolve`
+        fails with JAX's "can't apply forward-mode autodiff (jvp) to a custom_vjp function".
+    batched: True when this rollout is one of a vmapped batch (`tune.evaluate`, `tune.run`
+        and `tune.gradients` say so): selects the fast paths that pay only in a batch
+        (vectorised sin/cos, the state entry by entry). The values agree to rounding.
     fast_paths: "auto" (the CPU fast paths on the CPU backend), True, False or a
         `jaxctrl.fast_paths.FastPaths` (see there); the values agree to rounding.
+    compiler_options: XLA options for this call's compilation (e.g.
+        `jaxctrl.compiler_options()`); inside jit, vmap or grad they cannot take effect and
+        are refused (ValueError): pass them to the outer `jax.jit` then.
 
-    Works under `jax.jit`, `jax.vmap` (over gains, plants, disturbances) and `jax.grad`.
+    Works under `jax.jit`, `jax.vmap` (over gains, plants, disturbances), `jax.grad` and, with
+    `autodiff="forward"`, `jax.jvp`: the program is the same under each.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"simulate: parameter 'scenario' must be a jaxctrl Scenario, got {type(scenario).__name__}")
     if not isinstance(controller, AbstractController):
         raise ValueError(f"simulate: parameter 'controller' must be a jaxctrl controller, got {type(controller).__name__}")
-    check_choice("simulate", "solver", solver, SOLVERS)
+    if isinstance(solver, str):
+        check_choice("simulate", "solver", solver, SOLVERS)
+    elif not isinstance(solver, diffrax.AbstractSolver):
+        raise ValueError("simulate: parameter 'solver' must be a solver name "
+                         f"{list(SOLVERS)} or a diffrax solver, got {type(solver).__name__}")
+    if stepsize_controller is not None and not isinstance(
+            stepsize_controller, diffrax.AbstractStepSizeController):
+        raise ValueError("simulate: parameter 'stepsize_controller' must be a diffrax step-size "
+                         f"controller or None, got {type(stepsize_controller).__name__}")
     check_choice("simulate", "engine", engine, ("scan", "diffeqsolve"))
     check_choice("simulate", "autodiff", autodiff, ("reverse", "forward"))
+    if not isinstance(batched, bool):
+        raise ValueError(f"simulate: parameter 'batched' must be True or False, got {batched!r}")
+    if compiler_options is not None and not isinstance(compiler_options, dict):
+        raise ValueError("simulate: parameter 'compiler_options' must be a dict of XLA options "
+                         f"or None, got {type(compiler_options).__name__}")
     if not isinstance(save_every, (int, np.integer)) or save_every < 1:
         raise ValueError(f"simulate: parameter 'save_every' must be an integer >= 1, got {save_every!r}")
     if scenario.n_steps % save_every != 0:
@@ -360,22 +401,21 @@ def simulate(
             raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
         scenario, controller = _cast((scenario, controller), dtype)
     if scenario.sampling is not None:
-        if solver not in FIXED_STEP or engine != "scan":
+        if not _scanned(solver, stepsize_controller, engine):
             raise ValueError("simulate: a scenario with sampling (sample_rate, quantisation, "
                              "torque_limit, noise) needs a fixed-step solver with engine='scan', "
                              f"got solver={solver!r}, engine={engine!r}")
         controller = Digital(controller, scenario.sampling, scenario.dt)
-    if autodiff == "reverse" and _under_forward_mode_only((scenario, controller)):
-        autodiff = "forward"  # a jvp seen here (outside jit) needs no option
-    options = _Options(solver, engine, int(save_every), float(rtol), float(atol),
-                       int(max_steps), float(divergence_bound), progress, autodiff,
-                       _fast_paths.resolve(fast_paths))
+    options = _Options(solver, stepsize_controller, engine, int(save_every), float(rtol),
+                       float(atol), int(max_steps), float(divergence_bound), progress, autodiff,
+                       _fast_paths.resolve(fast_paths), batched)
     if is_concrete((scenario.plant, scenario.q0)):  # concrete parameters: refused before compiling
         with jax.ensure_compile_time_eval():  # inside an outer jit too: computed now
             bad = mass_matrix_is_bad(scenario.plant, scenario.q0)
         if bad is not None and bool(bad):
             raise ValueError(mass_matrix_message(scenario.plant))
-    return _simulate(scenario, share_plant(controller, scenario.plant), options)
+    return _simulate(scenario, share_plant(controller, scenario.plant), options,
+                     compiler_options=compiler_options)
 
 
 def _same_module(a, b) -> bool:

@@ -82,7 +82,7 @@ def step_info(ts, y, y_final=None, settling_threshold=0.02, rise_time_limits=(0.
     if ts.ndim != 1 or y.ndim not in (1, 2) or y.shape[0] != ts.shape[0] or ts.shape[0] < 2:
         raise ValueError("metrics.step_info: parameters 'ts' (T,) and 'y' (T,) or (T, n) must share "
                          f"T >= 2 samples, got {ts.shape} and {y.shape}")
-    from .metrics import check_time_grid
+    from ._validation import check_time_grid
 
     ts = check_time_grid("metrics.step_info", ts)
     dtype = jnp.result_type(y.dtype, ts.dtype, jnp.float32)

@@ -75,8 +75,12 @@ def test_planar_chains_of_any_length_equal_their_lagrangian(n):
 def test_closed_form_arms_do_not_differentiate_at_run_time():
     """The closed-loop vector field of the closed-form arms is small and holds no derivative
     machinery; the autodiff reference's is several times larger."""
-    from jaxctrl.fast_paths import FastPaths, rewrite
     from jaxctrl.simulate import _closed_loop
+
+    def count(jaxpr):  # equations, through nested jaxprs (jit calls, control flow)
+        inner = [v.jaxpr for e in jaxpr.eqns for v in e.params.values()
+                 if hasattr(v, "jaxpr") and hasattr(v, "consts")]
+        return len(jaxpr.eqns) + sum(count(j) for j in inner)
 
     sizes = {}
     for label, plant in (("closed", jaxctrl.plants.make("otdirm")),
@@ -84,5 +88,5 @@ def test_closed_form_arms_do_not_differentiate_at_run_time():
         scn = jaxctrl.scenarios.make("otdirm_ch4", t1=0.01, plant=plant)
         ctrl = jaxctrl.controllers.make("bsmc", plant)
         y0 = (scn.plant.initial_state(scn.q0, scn.qd0), ctrl.init(scn))
-        sizes[label] = rewrite(_closed_loop, FastPaths.plain()).equation_count(0.0, y0, (scn, ctrl))
+        sizes[label] = count(jax.make_jaxpr(_closed_loop)(0.0, y0, (scn, ctrl)).jaxpr)
     assert sizes["closed"] < 400 and sizes["autodiff"] > 3 * sizes["closed"]

@@ -1,5 +1,6 @@
-"""The fast paths behind `jaxctrl.fast_paths`: each gives the numbers of the plain code, the
-rewriter applies them to plain-jnp domain code, and the switch turns them off."""
+"""The fast paths of `jaxctrl.fast_paths`: every kernel gives the plain form's numbers under
+jit, vmap and grad, the closed loop runs them when `simulate` makes them active, the model
+terms are evaluated once, and the switch turns everything off."""
 
 import re
 
@@ -10,7 +11,7 @@ import pytest
 
 import jaxctrl
 from jaxctrl import fast_paths, tune
-from jaxctrl.fast_paths import FastPaths, rewrite, small_linalg, trig
+from jaxctrl.fast_paths import FastPaths, kernels, trig
 from jaxctrl.simulate import _closed_loop, share_plant
 
 PLAIN = FastPaths.plain()
@@ -55,85 +56,44 @@ def test_solve_entries_is_the_inverse(n):
     rng = np.random.default_rng(n)
     a = rng.normal(size=(n, n)) + 3 * np.eye(n)
     b = rng.normal(size=n)
-    x = small_linalg.solve_entries(a.tolist(), b.tolist())
+    x = kernels.solve_entries(a.tolist(), b.tolist())
     np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-13)
 
 
-def _primitives(jaxpr):
-    for e in jaxpr.eqns:
-        for sub in jax.extend.core.jaxprs_in_params(e.params):
-            yield from _primitives(sub)
-        yield e.primitive.name
+BATCHED = FAST.for_rollout(batched=True)
 
 
-def _rewritten_jaxpr(fn, config, *args):
-    return jax.make_jaxpr(rewrite(fn, config))(*args).jaxpr
+def _kernel_cases(n):
+    rng = np.random.default_rng(n)
+    A = jnp.asarray(rng.normal(size=(n, n)) + 3 * np.eye(n))
+    x = jnp.asarray(rng.normal(size=n))
+    W = jnp.asarray(rng.normal(size=(7, n)))
+    sigma = jnp.asarray(rng.normal(size=7))
+    return A, x, W, sigma
 
 
-@pytest.mark.parametrize("shapes", [((3, 3), (3,)), ((2, 2), (2,)), ((3,), (3, 2)),
-                                    ((3,), (3,)), ((2, 4), (4, 3)), ((7, 5), (5,))])
-def test_small_products_are_written_out_and_equal_matmul(shapes):
-    rng = np.random.default_rng(1)
-    a, b = (jnp.asarray(rng.normal(size=s)) for s in shapes)
-    ours = rewrite(lambda x, y: x @ y, FAST)
-    np.testing.assert_allclose(ours(a, b), a @ b, rtol=1e-14)
-    batched = jax.vmap(ours)(jnp.stack([a, 2 * a]), jnp.stack([b, b]))
-    np.testing.assert_allclose(batched, jnp.stack([a @ b, 2 * a @ b]), rtol=1e-14)
-    assert "dot_general" not in set(_primitives(_rewritten_jaxpr(lambda x, y: x @ y, FAST, a, b)))
+def _kernels(A, x, W, sigma):
+    s, c = kernels.sincos(x)
+    return (kernels.solve(A, x), kernels.matvec(A, x), kernels.rmatvec(W, sigma),
+            kernels.vector([x[0] * 2, x[-1] - 1, s[0]]), kernels.matrix([[x[0], c[0]], [s[-1], x[-1]]]),
+            kernels.sin(x), kernels.cos(x))
 
 
-def test_entries_of_a_matrix_of_scalars_are_read_back_without_slices():
-    def f(x, y):
-        m = jnp.stack([jnp.stack([x, y]), jnp.stack([y * x, x - y])])
-        return m[1, 0], jnp.linalg.solve(m, jnp.stack([x, y]))
-
-    x, y = jnp.asarray(2.0), jnp.asarray(0.5)
-    prims = list(_primitives(_rewritten_jaxpr(f, FAST, x, y)))
-    assert "slice" not in prims and "lu" not in prims and "stack" not in prims
-    for got, want in zip(rewrite(f, FAST)(x, y), f(x, y)):
-        np.testing.assert_allclose(got, want, rtol=1e-15)
-    # under vmap, the batch axis stays first: no transposes
-    xs, ys = jnp.linspace(1, 2, 8), jnp.linspace(-1, 1, 8)
-    assert "transpose" not in set(_primitives(jax.make_jaxpr(jax.vmap(rewrite(f, FAST)))(xs, ys).jaxpr))
-    for got, want in zip(jax.vmap(rewrite(f, FAST))(xs, ys), jax.vmap(f)(xs, ys)):
-        np.testing.assert_allclose(got, want, rtol=1e-14)
-
-
-def test_entrywise_ops_read_unit_axes_broadcast_implicitly():
-    # jaxprs broadcast unit axes of equal-rank operands without a broadcast_in_dim
-    # (an RBF layer's centres minus inputs): the entries read index 0 along them
-    def f(x, c):
-        row = jnp.stack([x, 2 * x, x * x, -x])[None, :]  # (1, 4), built from entries
-        return (row - c) ** 2, (c - row)[3, 2]
-
-    x, c = jnp.asarray(0.7), jnp.linspace(-1, 1, 7)[:, None]
-    for got, want in zip(rewrite(f, FAST)(x, c), f(x, c)):
-        np.testing.assert_allclose(got, want, rtol=1e-15)
-
-
-def test_equal_constants_are_shared_and_unequal_ones_are_not():
-    # constants are compared by value, exactly: ones that agree to 8 digits stay apart
-    near = np.array([0.123456789012, 1.0]), np.array([0.123456789013, 1.0])
-    f = lambda x: (x * near[0], x * near[1], x * np.array([0.123456789012, 1.0]))  # noqa: E731
-    a, b, c = rewrite(f, FAST)(jnp.asarray(1.0))
-    np.testing.assert_array_equal(a, near[0])
-    np.testing.assert_array_equal(b, near[1])
-    np.testing.assert_array_equal(c, near[0])
-
-
-def test_plain_rewrite_is_bitwise_the_function_and_shares_repeated_work():
-    def f(a, b):
-        return jnp.sin(a) * jnp.cos(b)[None, :] + jnp.sin(a), (a @ a) @ b
-
-    a, b = jnp.arange(9.0).reshape(3, 3) / 7, jnp.linspace(0, 1, 3)
-    for got, want in zip(jax.jit(rewrite(f, PLAIN))(a, b), jax.jit(f)(a, b)):
-        np.testing.assert_array_equal(got, want)
-    prims = list(_primitives(_rewritten_jaxpr(f, PLAIN, a, b)))
-    assert prims.count("sin") == 1  # the repeated sin(a) once
-    # the same array passed twice is one input: identical work on it is found too
-    twice = rewrite(lambda x, y: jnp.sin(x) + jnp.sin(y), PLAIN)
-    shared = jax.make_jaxpr(lambda x: twice(x, x))(a).jaxpr
-    assert list(_primitives(shared)).count("sin") == 1
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_every_kernel_equals_its_plain_form_under_jit_vmap_and_grad(n):
+    args = _kernel_cases(n)
+    plain = _kernels(*args)
+    assert kernels.current() is None  # outside a rollout: the plain forms
+    with kernels.active(BATCHED):
+        fast = jax.jit(_kernels)(*args)
+        batch = jax.vmap(_kernels)(*(jnp.stack([a, 2 * a]) for a in args))
+        grad = jax.grad(lambda a: sum(jnp.sum(o) for o in _kernels(a, *args[1:])))(args[0])
+    for got, want in zip(fast, plain):
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+    for got, want in zip(batch, jax.vmap(_kernels)(*(jnp.stack([a, 2 * a]) for a in args))):
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-15)
+    want = jax.grad(lambda a: sum(jnp.sum(o) for o in _kernels(a, *args[1:])))(args[0])
+    np.testing.assert_allclose(grad, want, rtol=1e-12, atol=1e-14)
 
 
 def _loop_case(scenario, law):
@@ -151,40 +111,72 @@ def test_fast_closed_loop_equals_the_plain_one(scenario, law):
     scn, ctrl, y0 = _loop_case(scenario, law)
     args = (scn, share_plant(ctrl, scn.plant))
     t = jnp.asarray(0.37)
-    fast = rewrite(_closed_loop, FAST)(t, y0, args)
     plain = _closed_loop(t, y0, args)
+    with kernels.active(BATCHED):
+        fast = _closed_loop(t, y0, args)
+        batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (16,) + x.shape), y0)
+        hlo = jax.jit(jax.vmap(lambda y: _closed_loop(t, y, args))).lower(batch).compile().as_text()
     for got, want in zip(jax.tree_util.tree_leaves(fast), jax.tree_util.tree_leaves(plain)):
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-9)
-    prims = set(_primitives(_rewritten_jaxpr(_closed_loop, FAST, t, y0, args)))
-    assert not prims & {"sin", "cos", "lu", "custom_linear_solve", "stack"}
-    # what XLA runs for a batch: no libm trig, LAPACK calls, dots or transposes
-    vf = rewrite(_closed_loop, FAST)
-    batch = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (16,) + x.shape), y0)
-    hlo = jax.jit(jax.vmap(lambda y: vf(t, y, args))).lower(batch).compile().as_text()
+    # what XLA runs for a batch: no LAPACK calls or dots; without a network (whose input X is
+    # a concatenate of 5n entries), no minor-axis concatenates or transposes either
     ops = set(re.findall(r"= \S+ ([a-z\-]+)\(", hlo))
-    assert not ops & {"sine", "cosine", "custom-call", "dot", "transpose"}
+    assert not ops & {"custom-call", "dot"}, ops
+    if not law.startswith("nn"):
+        assert not ops & {"transpose", "concatenate"}, ops
 
 
-def test_a_controller_whose_model_is_the_plant_shares_its_dynamics():
-    """Nominal case: the plant's solve and the observer's solve of D(q) share one LU, and the
-    controller's D, C, G are the plant's; a perturbed model is evaluated on its own."""
+def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated(monkeypatch):
+    """Nominal case: D(q), C qd, G, F evaluated once per vector-field evaluation, for the plant
+    and the controller (its observer's solve included); a perturbed model on its own."""
+    from jaxctrl.plants.otdirm import Otdirm
+
     scn, ctrl, y0 = _loop_case("otdirm_ch4", "nnaobsmc")
-    t = jnp.asarray(0.2)
     copy = jaxctrl.plants.make("otdirm")  # equal values, another object
     nominal = share_plant(jaxctrl.controllers.make("nnaobsmc", copy), scn.plant)
     assert nominal.model is scn.plant and nominal.observer.model is scn.plant
     other = jaxctrl.controllers.make("nnaobsmc", jaxctrl.plants.make("otdirm", m3=2.6))
     assert share_plant(other, scn.plant).model is not scn.plant
+    calls = []
+    original = Otdirm.mass_matrix
+    monkeypatch.setattr(Otdirm, "mass_matrix", lambda self, q: calls.append(1) or original(self, q))
 
     def count(controller):
-        # the arguments closed over, as inside `simulate` (where they are one jit's inputs)
-        vf = rewrite(_closed_loop, PLAIN)
-        prims = list(_primitives(jax.make_jaxpr(lambda y: vf(t, y, (scn, controller)))(y0).jaxpr))
-        return prims.count("lu"), len(prims)
+        calls.clear()
+        jax.make_jaxpr(lambda y: _closed_loop(0.2, y, (scn, controller)))(y0)
+        return len(calls)
 
-    (lu_nominal, size_nominal), (lu_other, size_other) = count(nominal), count(other)
-    assert lu_nominal == 1 and lu_other == 2
-    assert size_nominal < size_other - 20  # the other model's D, C, G and solve
+    # the observer's solve of D(q) at the measured q reuses the loop's D; the law itself is
+    # evaluated at the observer's estimate, its own D
+    assert count(nominal) < count(other)
+    scn, _, y0 = _loop_case("otdirm_ch4", "nnbsmc")
+    assert count(share_plant(jaxctrl.controllers.make("nnbsmc", copy), scn.plant)) == 1
+    assert count(jaxctrl.controllers.make("nnbsmc", jaxctrl.plants.make("otdirm", m3=2.6))) == 2
+
+
+def test_simulate_in_a_batch_runs_the_fast_paths_and_the_plain_numbers():
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.2)
+    run = lambda kp, fp: jaxctrl.simulate(  # noqa: E731
+        scn, jaxctrl.controllers.make("pid", scn.plant, Kp=kp), fast_paths=fp, batched=True).q[-1]
+    kps = jnp.array([[100.0, 100.0], [300.0, 200.0]])
+    fast = jax.jit(jax.vmap(lambda k: run(k, True)))(kps)
+    plain = jax.jit(jax.vmap(lambda k: run(k, False)))(kps)
+    np.testing.assert_allclose(fast, plain, rtol=1e-11)
+    hlo = jax.jit(jax.vmap(lambda k: run(k, True))).lower(kps).compile().as_text()
+    assert "lapack" not in hlo.lower()  # no LAPACK solve
+
+
+def test_compiler_options_are_an_opt_in_that_is_never_dropped():
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.05)
+    ctrl = jaxctrl.controllers.make("pid", scn.plant)
+    options = {"xla_backend_optimization_level": 1}
+    with_options = jaxctrl.simulate(scn, ctrl, compiler_options=options)
+    np.testing.assert_allclose(with_options.q, jaxctrl.simulate(scn, ctrl).q, rtol=1e-14)
+    with pytest.raises(ValueError, match="compiler_options"):
+        jax.jit(lambda kp: jaxctrl.simulate(
+            scn, jaxctrl.controllers.make("pid", scn.plant, Kp=kp), compiler_options=options).q)(300.0)
+    with pytest.raises(ValueError, match="compiler_options"):
+        jaxctrl.simulate(scn, ctrl, compiler_options="fast")
 
 
 def test_switch_resolution_and_environment(monkeypatch):
@@ -226,8 +218,9 @@ def test_setup_options_give_the_same_first_state():
     assert setup_options(fast_paths=FAST) == {"xla_backend_optimization_level": 1}
     assert setup_options(fast_paths=PLAIN) is None
     box = Box(lo=jnp.zeros(3), hi=jnp.ones(3), z0=jnp.full(3, 0.5))
-    fast = _start(tune.PSO(n_particles=7), box, jax.random.key(4), FAST)
-    full = _start(tune.PSO(n_particles=7), box, jax.random.key(4), PLAIN)
+    fast = _start(tune.PSO(n_particles=7), box, jax.random.key(4),
+                  compiler_options=setup_options(fast_paths=FAST))
+    full = _start(tune.PSO(n_particles=7), box, jax.random.key(4))
     for a, b in zip(jax.tree_util.tree_leaves(fast[0]), jax.tree_util.tree_leaves(full[0])):
         np.testing.assert_array_equal(a, b)
 
@@ -244,18 +237,6 @@ def test_simulate_with_and_without_fast_paths_agree(scenario, law, rtol):
     assert int(fast.status) == int(plain.status) == 0
     np.testing.assert_allclose(fast.q, plain.q, rtol=rtol, atol=1e-12)
     np.testing.assert_allclose(fast.tau, plain.tau, rtol=100 * rtol, atol=1e-8)
-
-
-def test_simulate_inside_a_transformation_uses_the_fast_paths():
-    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.2)
-    run = lambda kp, fp: jaxctrl.simulate(  # noqa: E731
-        scn, jaxctrl.controllers.make("pid", scn.plant, Kp=kp), fast_paths=fp).q[-1]
-    kps = jnp.array([[100.0, 100.0], [300.0, 200.0]])
-    fast = jax.jit(jax.vmap(lambda k: run(k, True)))(kps)
-    plain = jax.jit(jax.vmap(lambda k: run(k, False)))(kps)
-    np.testing.assert_allclose(fast, plain, rtol=1e-11)
-    jaxpr = jax.make_jaxpr(jax.vmap(lambda k: run(k, True)))(kps).jaxpr
-    assert "sin" not in set(_primitives(jaxpr)) and "lu" not in set(_primitives(jaxpr))
 
 
 def test_entry_layout_splits_small_leaves_and_joins_them_back():
@@ -275,11 +256,11 @@ def test_a_vmapped_rollout_carried_entry_by_entry_equals_the_whole_arrays():
 
     def run(k_w, fp):
         ctrl = jaxctrl.controllers.make("nnbsmc", scn.plant, K_w=k_w)
-        traj = jaxctrl.simulate(scn, ctrl, save_every=10, fast_paths=fp)
+        traj = jaxctrl.simulate(scn, ctrl, save_every=10, fast_paths=fp, batched=True)
         return traj.q, traj.controller_state[1]
 
     k_w = jnp.array([[500.0] * 3, [560.0] * 3])
-    entries = jax.jit(jax.vmap(lambda k: run(k, FAST)))(k_w)
+    entries = jax.jit(jax.vmap(lambda k: run(k, FastPaths(entry_state=True))))(k_w)
     whole = jax.jit(jax.vmap(lambda k: run(k, FastPaths(entry_state=False))))(k_w)
     for a, b in zip(entries, whole):
         assert a.shape == b.shape

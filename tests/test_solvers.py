@@ -1,5 +1,6 @@
 """The solvers: the unrolled Runge-Kutta stages (fast path "unrolled_stages") equal diffrax's
-stage loop, and the choice between them follows the vector field's size and the switch."""
+stage loop, the choice between them follows the switch and the name, and diffrax's own solver
+and step-size controller objects are taken as they are."""
 
 import diffrax
 import jax
@@ -10,9 +11,8 @@ import pytest
 import jaxctrl
 from jaxctrl import tune
 from jaxctrl._solvers import RK4, make_solver
-from jaxctrl.fast_paths import FastPaths, rewrite
+from jaxctrl.fast_paths import FastPaths
 from jaxctrl.fast_paths.unrolled_erk import UnrolledERK, _tie_to_last_stage
-from jaxctrl.simulate import _closed_loop
 
 
 @pytest.fixture(scope="module")
@@ -79,48 +79,40 @@ def test_unrolled_rk4_forward_and_reverse_mode_agree():
     np.testing.assert_allclose(forward, reverse, rtol=1e-8)
 
 
-def test_unrolling_follows_the_size_and_the_switch():
-    assert isinstance(make_solver("rk4", vector_field_eqns=300), UnrolledERK)
-    limit = FastPaths().unroll_max_eqns
-    assert isinstance(make_solver("rk4", vector_field_eqns=limit + 1), RK4)
-    assert isinstance(make_solver("rk4", vector_field_eqns=10, fast_paths=FastPaths.plain()), RK4)
-    assert isinstance(make_solver("rk4_unrolled", vector_field_eqns=10**6), UnrolledERK)
-    assert isinstance(make_solver("rk4_erk", vector_field_eqns=1), RK4)
-    assert isinstance(make_solver("heun", vector_field_eqns=10**6), diffrax.Heun)
-    # the closed-form OTDIRM's closed loop is small; the autodiff-Lagrangian reference is not
-    for plant, small in ((jaxctrl.plants.make("otdirm"), True),
-                         (jaxctrl.plants.make("otdirm").lagrangian_reference(), False)):
-        scn = jaxctrl.scenarios.make("otdirm_ch4", t1=0.01, plant=plant)
-        c = jaxctrl.controllers.make("bsmc", jaxctrl.plants.make("otdirm"))
-        y0 = (scn.plant.initial_state(scn.q0, scn.qd0), c.init(scn))
-        eqns = rewrite(_closed_loop, FastPaths()).equation_count(0.0, y0, (scn, c))
-        assert (eqns <= limit) == small
+def test_unrolling_follows_the_switch_and_the_name():
+    assert isinstance(make_solver("rk4"), UnrolledERK)
+    assert isinstance(make_solver("rk4", fast_paths=FastPaths.plain()), RK4)
+    assert isinstance(make_solver("rk4", fast_paths=FastPaths(unrolled_stages=False)), RK4)
+    assert isinstance(make_solver("rk4_unrolled", fast_paths=FastPaths.plain()), UnrolledERK)
+    assert isinstance(make_solver("rk4_erk"), RK4)
+    assert isinstance(make_solver("heun", fast_paths=FastPaths.plain()), diffrax.Heun)
+    heun = diffrax.Heun()
+    assert make_solver(heun) is heun  # a solver object is used as it is
 
 
-def test_reverse_mode_unrolls_only_small_vector_fields():
-    from jaxctrl.simulate import _under_reverse_mode
-    seen = {}
+def test_a_diffrax_solver_object_gives_the_numbers_of_its_name(pid_case):
+    scn, ctrl = pid_case
+    by_name = jaxctrl.simulate(scn, ctrl, solver="heun", save_every=10, fast_paths=False)
+    by_object = jaxctrl.simulate(scn, ctrl, solver=diffrax.Heun(), save_every=10)
+    np.testing.assert_array_equal(by_object.q, by_name.q)
+    # a solver no name reaches, through diffeqsolve at the scenario's dt
+    ssprk3 = jaxctrl.simulate(scn, ctrl, solver=diffrax.SSPRK3() if hasattr(diffrax, "SSPRK3")
+                              else diffrax.Bosh3(), engine="diffeqsolve", save_every=10)
+    assert int(ssprk3.status) == 0
+    np.testing.assert_allclose(ssprk3.q, by_name.q, atol=1e-6)
+    with pytest.raises(ValueError, match="'solver'"):
+        jaxctrl.simulate(scn, ctrl, solver=3)
 
-    def probe(name):
-        def f(x):
-            seen[name] = _under_reverse_mode((x, 1.0))
-            return x * x
-        return f
 
-    x = jnp.asarray(1.5)
-    probe("plain")(x)
-    jax.jit(probe("jit"))(x)
-    jax.vmap(probe("vmap"))(jnp.ones(3))
-    jax.jvp(probe("jvp"), (x,), (x,))
-    jax.grad(probe("grad"))(x)
-    jax.jit(jax.grad(lambda v: jax.vmap(probe("jit grad vmap"))(v).sum()))(jnp.ones(3))
-    assert seen == {"plain": False, "jit": False, "vmap": False, "jvp": False, "grad": True,
-                    "jit grad vmap": True}
-    # the threshold separates the 2-DOF arm's closed loop from an observer-based OTDIRM one
-    limit = FastPaths().unroll_max_eqns_reverse
-    for scenario, law, small in (("two_link_ch3", "smcb", True), ("otdirm_ch4", "nnaobsmc", False)):
-        scn = jaxctrl.scenarios.make(scenario, t1=0.01)
-        c = jaxctrl.controllers.make(law, scn.plant)
-        y0 = (scn.plant.initial_state(scn.q0, scn.qd0), c.init(scn))
-        eqns = rewrite(_closed_loop, FastPaths()).rewritten_equation_count(0.0, y0, (scn, c))
-        assert (eqns <= limit) == small, (law, eqns)
+def test_a_stepsize_controller_makes_the_solve_adaptive(pid_case):
+    scn, ctrl = pid_case
+    pid = diffrax.PIDController(rtol=1e-9, atol=1e-11)
+    adaptive = jaxctrl.simulate(scn, ctrl, solver=diffrax.Tsit5(), stepsize_controller=pid,
+                                save_every=10)
+    named = jaxctrl.simulate(scn, ctrl, solver="tsit5", rtol=1e-9, atol=1e-11, save_every=10)
+    assert int(adaptive.status) == 0
+    np.testing.assert_allclose(adaptive.q, named.q, rtol=0, atol=1e-12)
+    fixed = jaxctrl.simulate(scn, ctrl, save_every=10)
+    np.testing.assert_allclose(adaptive.q, fixed.q, atol=1e-8)
+    with pytest.raises(ValueError, match="stepsize_controller"):
+        jaxctrl.simulate(scn, ctrl, stepsize_controller="pid")

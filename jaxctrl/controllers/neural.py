@@ -31,6 +31,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._custom_types import Array
+from ..fast_paths import kernels
 from ..networks import RBFLayer
 from ..plants import AbstractManipulator
 from ._base import AbstractController
@@ -88,11 +89,11 @@ class NeuralSlidingModeController(AbstractController):
     def _torques(self, measurement, reference, state):
         e, terms, s, sigma, weights = self._signals(measurement, reference, state)
         D, h = model_terms(self.model, measurement.q, measurement.qd)
-        tau_c = self.reaching_sign * (self.k1 * s + D @ (self.K_w * switch(self.switching, s / self.phi)))
-        tau_nn = weights.T @ sigma
+        tau_c = self.reaching_sign * (self.k1 * s + kernels.matvec(D, self.K_w * switch(self.switching, s / self.phi)))
+        tau_nn = kernels.rmatvec(weights, sigma)
         tau = tau_c + tau_nn
         if self.include_tau0:
-            tau = tau + D @ (reference.qdd + terms.v_eq) + h
+            tau = tau + kernels.matvec(D, reference.qdd + terms.v_eq) + h
         return tau, tau_c, tau_nn, s
 
     def __call__(self, t, measurement, reference, state):

@@ -29,6 +29,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._custom_types import Array
+from ..fast_paths import kernels
 from ..networks import RBFLayer
 from ..plants import AbstractManipulator
 from ._base import AbstractController, Measurement
@@ -92,7 +93,7 @@ class NNAO(eqx.Module):
         sigma = self.network(jnp.concatenate([q_hat, p_hat]))
         D = self.model.mass_matrix(measurement.q)
         q_hat_dot = p_hat + self.Lambda1 * q_tilde
-        p_hat_dot = (weights.T @ sigma + jnp.linalg.solve(D, tau) + self.Lambda2 * q_tilde
+        p_hat_dot = (kernels.rmatvec(weights, sigma) + kernels.solve(D, tau) + self.Lambda2 * q_tilde
                      + self.Lambda3 * q_tilde_dot)
         w_dot = sigma[:, None] * (self.B_o * p_tilde)[None, :] if self.adapt else jnp.zeros_like(weights)
         r_dot = self.omega_f * (q_tilde - r) if self.form == "realisable" else jnp.zeros_like(r)

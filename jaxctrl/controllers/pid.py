@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from typing import Optional
 
 from .._custom_types import Array
+from ..fast_paths import kernels
 from ..disturbances import AbstractDisturbance
 from ..plants import AbstractManipulator
 from ._base import AbstractController, Measurement, no_state
@@ -41,7 +42,7 @@ def computed_torque(model: AbstractManipulator, measurement: Measurement, qdd_co
     """tau = D(q) qdd_command + C(q, qd) qd + G(q) + F(qd), the inverse dynamics of (2.1)."""
     q, qd = measurement
     return (
-        model.mass_matrix(q) @ qdd_command
+        kernels.matvec(model.mass_matrix(q), qdd_command)
         + model.coriolis_torque(q, qd)
         + model.gravity(q)
         + model.friction(qd)

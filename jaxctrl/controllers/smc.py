@@ -31,6 +31,7 @@ import equinox as eqx
 import jax.numpy as jnp
 
 from .._custom_types import Array
+from ..fast_paths import kernels
 from ..plants import AbstractManipulator
 from ._base import AbstractController, no_state
 from .surfaces import AbstractSurface
@@ -74,9 +75,9 @@ class SlidingModeController(AbstractController):
     def _torques(self, measurement, reference, state):
         e, terms = self._terms(measurement, reference, state)
         D, h = model_terms(self.model, measurement.q, measurement.qd)
-        tau0 = D @ (reference.qdd + terms.v_eq) + h
+        tau0 = kernels.matvec(D, reference.qdd + terms.v_eq) + h
         reaching = terms.scale * self.K_w * switch(self.switching, terms.s / self.phi)
-        tauc = D @ (terms.v_cross + self.reaching_sign * reaching)
+        tauc = kernels.matvec(D, terms.v_cross + self.reaching_sign * reaching)
         return tau0, tauc, terms
 
     def __call__(self, t, measurement, reference, state):

@@ -1,35 +1,32 @@
-"""The CPU fast paths, in one place, behind one switch.
+"""The CPU fast paths: explicit implementations behind one switch.
 
-Plants and controllers are written in plain `jnp` (`jnp.sin`, `D @ v`, `jnp.linalg.solve`,
-`jnp.stack`). Under `vmap` on XLA's CPU backend some of that plain code runs slowly for the
-small vector fields of manipulator control; jaxctrl applies these measured remedies when it
-builds a rollout, without the domain code knowing about them:
+Plants and controllers call the functions of `kernels` by name (`kernels.sincos`,
+`kernels.solve`, `kernels.matvec`, ...); the loop and the solver take two explicit choices;
+the batch evaluation of `jaxctrl.tune` takes three more. `FastPaths` says which of them are
+on:
 
-| path                   | what it does                                                      | where            |
-|------------------------|-------------------------------------------------------------------|------------------|
-| `trig`                 | `sin`/`cos` in vectorisable arithmetic, one reduction per argument | `trig.py`        |
-| `small_linalg`         | n <= 3 solves by the adjugate, small `dot`s as multiply-adds,      | `small_linalg.py`|
-|                        | `stack` as a concatenate keeping the batch axis first              |                  |
-| `entry_state`          | a vmapped rollout's state carried as one array per entry (no       | `entries.py`     |
-|                        | minor-axis concatenates in the step)                               |                  |
-| `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`) for      | `unrolled_erk.py`|
-|                        | vector fields of at most `unroll_max_eqns` jaxpr equations; under  |                  |
-|                        | reverse-mode differentiation, of at most `unroll_max_eqns_reverse` |                  |
-|                        | equations once rewritten (larger unrolled adjoints compile slowly) |                  |
-| `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py`|
-| `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`  |
-| `chunk_rows`           | a device's rows evaluated in chunks of at most this many           | `tune/batch.py`  |
-| `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`  |
-| `xla_options`          | XLA CPU compiler options (`xla_options.py`)                        | `xla_options.py` |
+| path                   | what it does                                                      | where             |
+|------------------------|-------------------------------------------------------------------|-------------------|
+| `trig`                 | `kernels.sin`/`cos`/`sincos` as one argument reduction and         | `kernels.py`,     |
+|                        | polynomials that XLA vectorises (batched rollouts only)           | `trig.py`         |
+| `small_linalg`         | `kernels.solve` of n <= 3 by the adjugate, `kernels.matvec` as     | `kernels.py`      |
+|                        | multiply-adds of entries, `kernels.rmatvec` as a multiply and sum |                   |
+| `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
+| `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
+| `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
+| `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`   |
+| `chunk_rows`           | a device's rows evaluated in chunks of at most this many           | `tune/batch.py`   |
+| `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
+| `xla_options`          | XLA CPU compiler options for the batch evaluations of `tune`       | `xla_options.py`  |
 
-The first two are applied by the rewriter (`rewriter.py`) to the traced closed-loop vector
-field; the rewriter's common-subexpression pass (D(q), C, G computed once when the
-controller's model is the plant) is always on, being exact. Each path gives the same numbers
-as the plain code to rounding (tested); what each one gained, and on which machine, is in
-`benchmarks/README.md`.
+"trig" and "entry_state" pay only when a rollout is one of a vmapped batch, which the caller
+says: `simulate(..., batched=True)`; `tune.evaluate`, `tune.run` and `tune.gradients` do.
+Each path gives the plain code's numbers to rounding (tested); what each one gained is in the
+repository's `benchmarks/README.md`. A plant written in plain `jnp` works the same, without
+the speed of `kernels`.
 
-The switch: every entry point that builds a rollout takes `fast_paths=` (`simulate`,
-`tune.objective`, and through the objective `tune.run`, `tune.evaluate`, `tune.gradients`):
+The switch: `fast_paths=` on `simulate` and `tune.objective` (and through the objective
+`tune.run`, `tune.evaluate`, `tune.gradients`):
 
 - "auto" (the default): `FastPaths()` on the CPU backend, `FastPaths.plain()` elsewhere (they
   were measured on CPUs only); the environment variable ``JAXCTRL_FAST_PATHS`` overrides
@@ -61,10 +58,8 @@ class FastPaths:
 
     trig: bool = True
     small_linalg: bool = True
-    entry_state: bool = True
+    entry_state: bool = False  # measured slower than the whole arrays since the kernels assemble by selects
     unrolled_stages: bool = True
-    unroll_max_eqns: int = 1000
-    unroll_max_eqns_reverse: int = 300
     tie_last_stage: bool = True
     lanes: int = 8
     chunk_rows: int = 2048
@@ -72,10 +67,13 @@ class FastPaths:
     xla_options: bool = True
 
     def __post_init__(self):
-        for name in ("lanes", "unroll_max_eqns", "unroll_max_eqns_reverse"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"FastPaths: parameter '{name}' must be an integer >= 1, got {value!r}")
+        for name in ("trig", "small_linalg", "entry_state", "unrolled_stages", "tie_last_stage",
+                     "unbatched_single_row", "xla_options"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"FastPaths: parameter '{name}' must be True or False, "
+                                 f"got {getattr(self, name)!r}")
+        if not isinstance(self.lanes, int) or isinstance(self.lanes, bool) or self.lanes < 1:
+            raise ValueError(f"FastPaths: parameter 'lanes' must be an integer >= 1, got {self.lanes!r}")
         if not isinstance(self.chunk_rows, int) or isinstance(self.chunk_rows, bool) or self.chunk_rows < 0:
             raise ValueError("FastPaths: parameter 'chunk_rows' must be an integer >= 0 (0: no "
                              f"chunks), got {self.chunk_rows!r}")
@@ -89,6 +87,12 @@ class FastPaths:
         return cls(trig=False, small_linalg=False, entry_state=False, unrolled_stages=False,
                    tie_last_stage=False,
                    lanes=1, chunk_rows=0, unbatched_single_row=False, xla_options=False)
+
+    def for_rollout(self, batched: bool) -> "FastPaths":
+        """The paths that pay for one rollout: "trig" and "entry_state" only in a batch (for
+        one rollout XLA's scalar sin/cos beats the polynomial, and one array per entry only
+        adds loops)."""
+        return self if batched else dataclasses.replace(self, trig=False, entry_state=False)
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:
@@ -111,5 +115,5 @@ def resolve(setting="auto", backend: str | None = None) -> FastPaths:
                      f"got {setting!r}")
 
 
-from .rewriter import rewrite as rewrite  # noqa: E402
+from . import kernels as kernels  # noqa: E402
 from .xla_options import compiler_options as compiler_options  # noqa: E402

@@ -21,6 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import kernels
+
 
 class EntryLayout:
     """Which leaves of a state pytree are carried entry by entry, and their shapes."""
@@ -62,7 +64,9 @@ class EntryLayout:
 
 def _stack_nested(values, shape):
     if len(shape) == 1:
-        return jnp.stack(values)
+        return kernels.vector(values)
+    if len(shape) == 2:
+        return kernels.matrix([values[i * shape[1]:(i + 1) * shape[1]] for i in range(shape[0])])
     stride = math.prod(shape[1:])
     return jnp.stack([_stack_nested(values[i * stride:(i + 1) * stride], shape[1:])
                       for i in range(shape[0])])

@@ -13,12 +13,14 @@ tau = tau_control + tau_d (the convention of Eq. 3.24, "input torque disturbance
 from __future__ import annotations
 
 import abc
+from typing import ClassVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 
 from .._custom_types import Matrix, Vector
+from ..fast_paths import kernels
 from ..friction import Friction
 
 
@@ -69,7 +71,7 @@ class AbstractManipulator(AbstractPlant):
 
     def coriolis_torque(self, q: Vector, qd: Vector) -> Vector:
         """The Coriolis/centrifugal torque C(q, qd) qd."""
-        return self.coriolis(q, qd) @ qd
+        return kernels.matvec(self.coriolis(q, qd), qd)
 
     def potential_energy(self, q: Vector):
         """Potential energy V(q) with G = dV/dq; not every printed model has one."""
@@ -81,7 +83,7 @@ class AbstractManipulator(AbstractPlant):
 
     def kinetic_energy(self, q: Vector, qd: Vector):
         """T = qd^T D(q) qd / 2."""
-        return 0.5 * qd @ (self.mass_matrix(q) @ qd)
+        return 0.5 * qd @ kernels.matvec(self.mass_matrix(q), qd)
 
     def energy(self, q: Vector, qd: Vector):
         """Total mechanical energy T + V."""
@@ -90,7 +92,11 @@ class AbstractManipulator(AbstractPlant):
     def forward_dynamics(self, q: Vector, qd: Vector, tau: Vector) -> Vector:
         """qdd = D(q)^-1 (tau - C(q, qd) qd - G(q) - F(qd))."""
         rhs = tau - self.coriolis_torque(q, qd) - self.gravity(q) - self.friction(qd)
-        return jnp.linalg.solve(self.mass_matrix(q), rhs)
+        return kernels.solve(self.mass_matrix(q), rhs)
+
+    def at_state(self, q: Vector, qd: Vector) -> "AtState":
+        """This arm with D(q), C(q, qd) qd, G(q), F(qd) evaluated once at (q, qd)."""
+        return AtState(self, q, qd)
 
     def initial_state(self, q0: Vector, qd0: Vector):
         return (jnp.asarray(q0), jnp.asarray(qd0))
@@ -105,6 +111,63 @@ class AbstractManipulator(AbstractPlant):
     @property
     def nominal_model(self) -> "AbstractManipulator":
         return self
+
+
+class AtState(AbstractManipulator):
+    """A manipulator with its model terms evaluated at one state (q, qd): the closed loop
+    builds it once per vector-field evaluation and gives it both to the plant's dynamics and,
+    where the controller's nominal model is the plant itself, to the controller, so that
+    D(q), C(q, qd) qd, G(q) and F(qd) are computed once for both. Asked at another state (an
+    observer's estimate), it evaluates the arm there."""
+
+    parameter_names: ClassVar[tuple[str, ...]] = ()
+    arm: AbstractManipulator
+    q: Vector
+    qd: Vector
+    D: Matrix
+    Cqd: Vector
+    G: Vector
+    F: Vector
+
+    def __init__(self, arm, q, qd):
+        self.arm, self.q, self.qd = arm, q, qd
+        self.D = arm.mass_matrix(q)
+        self.Cqd = arm.coriolis_torque(q, qd)
+        self.G = arm.gravity(q)
+        self.F = arm.friction(qd)
+
+    @property
+    def n_dof(self):  # type: ignore[override]
+        return self.arm.n_dof
+
+    @property
+    def joint_friction(self):  # type: ignore[override]
+        return self.arm.joint_friction
+
+    def _here(self, q, qd=None):
+        # the very arrays the loop evaluated at (the controller's measurement is the state)
+        return q is self.q and (qd is None or qd is self.qd)
+
+    def mass_matrix(self, q):
+        return self.D if self._here(q) else self.arm.mass_matrix(q)
+
+    def coriolis(self, q, qd):
+        return self.arm.coriolis(q, qd)
+
+    def coriolis_torque(self, q, qd):
+        return self.Cqd if self._here(q, qd) else self.arm.coriolis_torque(q, qd)
+
+    def gravity(self, q):
+        return self.G if self._here(q) else self.arm.gravity(q)
+
+    def friction(self, qd):
+        return self.F if qd is self.qd else self.arm.friction(qd)
+
+    def potential_energy(self, q):
+        return self.arm.potential_energy(q)
+
+    def at_state(self, q, qd):
+        return self if self._here(q, qd) else self.arm.at_state(q, qd)
 
 
 def make_friction(owner: str, friction, n_dof: int, default: Friction) -> Friction:

@@ -41,6 +41,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from .._validation import check_positive
+from ..fast_paths import kernels
 from ..friction import Friction
 from ._base import AbstractManipulator
 from ._lagrangian import AbstractLagrangianManipulator, point_mass_kinetic
@@ -75,40 +76,39 @@ class Otdirm(_OtdirmParameters):
         return a, self.L1 + a * c2, self.L1 + self.L2 * c2
 
     def _beta_gamma(self, q):
-        s2, c2 = jnp.sin(q[1]), jnp.cos(q[1])
+        s2, c2 = kernels.sin(q[1]), kernels.cos(q[1])
         a, r2, r3 = self._radii(c2)
         return s2 * (self.m2 * a * r2 + self.m3 * self.L2 * r3), self.m3 * self.L2 * s2
 
     def mass_matrix(self, q):
-        c2 = jnp.cos(q[1])
+        c2 = kernels.cos(q[1])
         a, r2, r3 = self._radii(c2)
         d11 = self.m1 * self.L1**2 / 3 + self.m2 * r2**2 + self.m3 * r3**2
         d22 = (self.m2 * a**2 + self.m3 * self.L2**2) * jnp.ones_like(c2)
         d23 = self.m3 * self.L2 * c2
         d33 = self.m3 * jnp.ones_like(c2)
         zero = jnp.zeros_like(c2)
-        return jnp.stack([jnp.stack([d11, zero, zero]), jnp.stack([zero, d22, d23]),
-                          jnp.stack([zero, d23, d33])])
+        return kernels.matrix([[d11, zero, zero], [zero, d22, d23], [zero, d23, d33]])
 
     def coriolis(self, q, qd):
         beta, gamma = self._beta_gamma(q)
         zero = jnp.zeros_like(beta)
-        return jnp.stack([jnp.stack([-beta * qd[1], -beta * qd[0], zero]),
-                          jnp.stack([beta * qd[0], zero, zero]),
-                          jnp.stack([zero, -gamma * qd[1], zero])])
+        return kernels.matrix([[-beta * qd[1], -beta * qd[0], zero],
+                               [beta * qd[0], zero, zero],
+                               [zero, -gamma * qd[1], zero]])
 
     def coriolis_torque(self, q, qd):
         beta, gamma = self._beta_gamma(q)
-        return jnp.stack([-2 * beta * qd[0] * qd[1], beta * qd[0] ** 2, -gamma * qd[1] ** 2])
+        return kernels.vector([-2 * beta * qd[0] * qd[1], beta * qd[0] ** 2, -gamma * qd[1] ** 2])
 
     def gravity(self, q):
-        c2 = jnp.cos(q[1])
+        c2 = kernels.cos(q[1])
         a = 0.5 * self.L2
-        return jnp.stack([jnp.zeros_like(c2), self.g * c2 * (self.m2 * a + self.m3 * self.L2),
+        return kernels.vector([jnp.zeros_like(c2), self.g * c2 * (self.m2 * a + self.m3 * self.L2),
                           self.g * self.m3 * jnp.ones_like(c2)])
 
     def potential_energy(self, q):
-        s2 = jnp.sin(q[1])
+        s2 = kernels.sin(q[1])
         return self.g * (self.m2 * 0.5 * self.L2 * s2 + self.m3 * (self.L2 * s2 + q[2]))
 
     def lagrangian_reference(self) -> "OtdirmLagrangian":
@@ -154,7 +154,7 @@ class OtdirmPublished(_OtdirmParameters):
 
     def mass_matrix(self, q):
         m1, m2, m3, L1, L2 = self.m1, self.m2, self.m3, self.L1, self.L2
-        c1, s1, c2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1])
+        c1, s1, c2 = kernels.cos(q[0]), kernels.sin(q[0]), kernels.cos(q[1])
         L = L2  # the printed D11 uses an undefined L
         d11 = (
             9 / 4 * m1 * L1
@@ -165,11 +165,11 @@ class OtdirmPublished(_OtdirmParameters):
         d23 = m3 * c2 * L2
         d33 = m3 * jnp.ones_like(c2)
         z = jnp.zeros_like(c2)
-        return jnp.stack([jnp.stack([d11, z, z]), jnp.stack([z, d22, d23]), jnp.stack([z, d23, d33])])
+        return kernels.matrix([[d11, z, z], [z, d22, d23], [z, d23, d33]])
 
     def coriolis(self, q, qd):
         m2, m3, L1, L2 = self.m2, self.m3, self.L1, self.L2
-        c1, s1, c2, s2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1]), jnp.sin(q[1])
+        c1, s1, c2, s2 = kernels.cos(q[0]), kernels.sin(q[0]), kernels.cos(q[1]), kernels.sin(q[1])
         c11 = -8 * m2 * L1 * L2 * c1 * s1 * qd[0] - (
             0.5 * m2 * L2**2 * c2 * s2 + 2 * m3 * (L1 * L2 * s2 + L2**2 * c2 * s2)
         ) * qd[1]
@@ -177,12 +177,12 @@ class OtdirmPublished(_OtdirmParameters):
         c23 = -2 * m3 * L2 * s2 * qd[1]
         c32 = -m3 * L2 * s2 * qd[1]
         z = jnp.zeros_like(c11)
-        return jnp.stack([jnp.stack([c11, z, z]), jnp.stack([z, c22, c23]), jnp.stack([z, c32, z])])
+        return kernels.matrix([[c11, z, z], [z, c22, c23], [z, c32, z]])
 
     def gravity(self, q):
         m2, m3, L1, L2, g = self.m2, self.m3, self.L1, self.L2, self.g
-        c1, s1, c2, s2 = jnp.cos(q[0]), jnp.sin(q[0]), jnp.cos(q[1]), jnp.sin(q[1])
+        c1, s1, c2, s2 = kernels.cos(q[0]), kernels.sin(q[0]), kernels.cos(q[1]), kernels.sin(q[1])
         g1 = (0.5 * c1 * c2 * L2 + c1 * L1) * m2 * g
         g2 = (-0.5 * s1 * s2 * L2 * m2 + c2 * L2 * m3) * g
         g3 = m3 * g * jnp.ones_like(c1)
-        return jnp.stack([g1, g2, g3])
+        return kernels.vector([g1, g2, g3])

@@ -33,6 +33,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from .._validation import check_positive
+from ..fast_paths import kernels
 from ..friction import Friction
 from ._base import AbstractManipulator
 from ._lagrangian import AbstractLagrangianManipulator, planar_chain_energies
@@ -88,7 +89,7 @@ class PlanarChain(_PlanarChainParameters):
         for a in range(n):
             for b in range(a + 1, n):
                 angle = sum((q[j] for j in range(a + 1, b + 1)), jnp.zeros_like(q[0]))
-                out[a, b] = (jnp.cos(angle), jnp.sin(angle))
+                out[a, b] = (kernels.cos(angle), kernels.sin(angle))
         return out
 
     def _absolute(self, q):
@@ -104,8 +105,8 @@ class PlanarChain(_PlanarChainParameters):
     def _to_joints(self, rows):
         """S^T X S for a nested list X (n x n): suffix sums over both indices."""
         n = self.n_dof
-        return jnp.stack([jnp.stack([sum(rows[a][b] for a in range(j, n) for b in range(k, n))
-                                     for k in range(n)]) for j in range(n)])
+        return kernels.matrix([[sum(rows[a][b] for a in range(j, n) for b in range(k, n))
+                                for k in range(n)] for j in range(n)])
 
     def mass_matrix(self, q):
         n = self.n_dof
@@ -141,19 +142,19 @@ class PlanarChain(_PlanarChainParameters):
         w = self._absolute(qd)
         h = [sum((N[a][b] * w[b] ** 2 for b in range(n) if b != a), jnp.zeros_like(q[0]))
              for a in range(n)]
-        return jnp.stack([sum(h[a] for a in range(j, n)) for j in range(n)])
+        return kernels.vector([sum(h[a] for a in range(j, n)) for j in range(n)])
 
     def gravity(self, q):
         n = self.n_dof
         kappa, _ = self._link_constants()
         theta = self._absolute(q)
-        g_theta = [self.g * kappa[a] * jnp.cos(theta[a]) for a in range(n)]
-        return jnp.stack([sum(g_theta[a] for a in range(j, n)) for j in range(n)])
+        g_theta = [self.g * kappa[a] * kernels.cos(theta[a]) for a in range(n)]
+        return kernels.vector([sum(g_theta[a] for a in range(j, n)) for j in range(n)])
 
     def potential_energy(self, q):
         kappa, _ = self._link_constants()
         theta = self._absolute(q)
-        return self.g * sum(kappa[a] * jnp.sin(theta[a]) for a in range(self.n_dof))
+        return self.g * sum(kappa[a] * kernels.sin(theta[a]) for a in range(self.n_dof))
 
     def lagrangian_reference(self) -> "PlanarChainLagrangian":
         """The same arm with D, C, G derived by the autodiff Lagrangian builder."""

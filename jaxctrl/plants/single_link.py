@@ -16,6 +16,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from .._validation import check_nonnegative, check_positive
+from ..fast_paths import kernels
 from ..friction import Friction
 from ._base import AbstractManipulator, AbstractPlant
 
@@ -100,15 +101,13 @@ class SingleLinkFlexible(AbstractPlant):
         """(A, B, C) of Eqs. (1.16)-(1.17) on the state of Eq. (1.13)."""
         Jm, Ja, fm, ka, da, r = self.Jm, self.Ja, self.fm, self.ka, self.da, self.r
         zero, one = jnp.zeros_like(Jm), jnp.ones_like(Jm)
-        A = jnp.stack(
-            [
-                jnp.stack([zero, r, -one]),
-                jnp.stack([-r * ka / Jm, -(fm + r**2 * da) / Jm, r * da / Jm]),
-                jnp.stack([ka / Ja, r * da / Ja, -da / Ja]),
-            ]
-        )
-        B = jnp.stack([zero, one / Jm, zero])
-        C = jnp.stack([zero, one, zero])
+        A = kernels.matrix([
+            [zero, r, -one],
+            [-r * ka / Jm, -(fm + r**2 * da) / Jm, r * da / Jm],
+            [ka / Ja, r * da / Ja, -da / Ja],
+        ])
+        B = kernels.vector([zero, one / Jm, zero])
+        C = kernels.vector([zero, one, zero])
         return A, B, C
 
     def initial_state(self, q0, qd0):
@@ -119,7 +118,8 @@ class SingleLinkFlexible(AbstractPlant):
     def dynamics(self, t, state, tau):
         A, B, _ = self.state_space()
         x = state[1:]
-        return jnp.concatenate([state[2:3], A @ x + B * tau[0]])
+        x_dot = kernels.matvec(A, x) + B * tau[0]
+        return kernels.vector([state[2], x_dot[0], x_dot[1], x_dot[2]])
 
     def measure(self, state):
         return state[0:1], state[2:3]

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from .._validation import check_positive
+from ..fast_paths import kernels
 from ..friction import Friction
 from ._base import AbstractManipulator
 
@@ -48,27 +49,25 @@ class TwoLink(AbstractManipulator):
 
     def mass_matrix(self, q):
         m1, m2, L1, L2 = self.m1, self.m2, self.L1, self.L2
-        c2 = jnp.cos(q[1])
+        c2 = kernels.cos(q[1])
         d11 = (m1 / 3 + m2) * L1**2 + m2 * L2**2 / 3 + m2 * L1 * L2 * c2
         d12 = m2 * (L2**2 / 3 + 0.5 * L1 * L2 * c2)
         d22 = m2 * L2**2 / 3 * jnp.ones_like(c2)
-        return jnp.stack([jnp.stack([d11, d12]), jnp.stack([d12, d22])])
+        return kernels.matrix([[d11, d12], [d12, d22]])
 
     def coriolis(self, q, qd):
-        h = 0.5 * self.m2 * self.L1 * self.L2 * jnp.sin(q[1])
+        h = 0.5 * self.m2 * self.L1 * self.L2 * kernels.sin(q[1])
         zero = jnp.zeros_like(h)
-        return jnp.stack(
-            [jnp.stack([-h * qd[1], -h * (qd[0] + qd[1])]), jnp.stack([h * qd[0], zero])]
-        )
+        return kernels.matrix([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], zero]])
 
     def gravity(self, q):
         m1, m2, L1, L2, g = self.m1, self.m2, self.L1, self.L2, self.g
-        c1, c12 = jnp.cos(q[0]), jnp.cos(q[0] + q[1])
+        c1, c12 = kernels.cos(q[0]), kernels.cos(q[0] + q[1])
         g1 = ((0.5 * m1 + m2) * L1 * c1 + 0.5 * m2 * L2 * c12) * g
         g2 = 0.5 * m2 * L2 * c12 * g
-        return jnp.stack([g1, g2])
+        return kernels.vector([g1, g2])
 
     def potential_energy(self, q):
         m1, m2, L1, L2, g = self.m1, self.m2, self.L1, self.L2, self.g
-        s1, s12 = jnp.sin(q[0]), jnp.sin(q[0] + q[1])
+        s1, s12 = kernels.sin(q[0]), kernels.sin(q[0] + q[1])
         return g * (0.5 * m1 * L1 * s1 + m2 * (L1 * s1 + 0.5 * L2 * s12))

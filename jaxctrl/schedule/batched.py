@@ -25,6 +25,7 @@ from ..tune import Box
 from ..tune.run import _chunk as _run_chunk
 from ..tune.run import _finish as _run_finish
 from ..tune.run import _start as _run_start
+from .._compile import jit_with_options
 from ..tune.batch import fast_paths_of
 from ..fast_paths import compiler_options
 from ..fast_paths.xla_options import setup_options
@@ -42,7 +43,7 @@ def _box(objective):
 
 
 def _start(tuner, objective, key):
-    return _run_start(tuner, _box(objective), key, fast_paths_of(objective))
+    return _run_start(tuner, _box(objective), key)
 
 
 def _chunk(tuner, objective, state, k_run, start, n_iters, length):
@@ -105,8 +106,8 @@ def tune_many(tuner, objectives: Sequence, keys, n_iters: int, *, devices: Optio
     cached = _COMPILED.get(signature)
     if cached is None:
         small = setup_options(objectives[0].dtype, fast)  # the one-off start and finish
-        start_fn = jax.jit(local_start, compiler_options=small)
-        finish_fn = jax.jit(local_finish, compiler_options=small)
+        start_fn = jit_with_options(local_start, small)
+        finish_fn = jit_with_options(local_finish, small)
         state, k_run = start_fn(dynamic, keys)
         compiled = jax.jit(local_chunk).lower(dynamic, state, k_run, jnp.asarray(0)).compile(
             compiler_options(objectives[0].dtype, fast))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import tempfile
 import time
@@ -91,8 +92,6 @@ def _plant_of(scenario_name):
 
 def run(only=None, path=None) -> dict:
     """Run the plan (or the entries `only`, "controller@scenario"), merge into the data file."""
-    from ..cli import main
-
     path = _data_path() if path is None else Path(path)
     data = json.loads(path.read_text()) if path.is_file() else {"controllers": {}}
     data["about"] = ("Default gains jaxctrl tuned where the printed ones do not track on the "
@@ -103,7 +102,9 @@ def run(only=None, path=None) -> dict:
         start = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             argv = tune_command(controller, scenario, params, bounds, population, iterations, tmp)
-            if main(argv) != 0:
+            # the recorded command itself, run as a user runs it (the library never imports
+            # the command line)
+            if subprocess.run([sys.executable, "-m", "jaxctrl", *argv]).returncode != 0:
                 raise RuntimeError(f"jaxctrl {' '.join(argv)} failed")
             result = json.loads((Path(tmp) / "result.json").read_text())["pso"]
         best = {k: float(v) for k, v in result["best_params"].items()}

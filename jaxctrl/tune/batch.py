@@ -61,11 +61,11 @@ def _padded_rows(population, n_devices, evaluation_only, fast):
     return rows * n_devices
 
 
-def _per_row(f, fast):
-    """f mapped over the rows of its argument: vmapped, or (fast path `unbatched_single_row`)
-    for a single row called on it directly: a batch of one keeps a unit axis in every array of
-    the rollout, and XLA's loops over those shapes cost more."""
-    batched = jax.vmap(f)
+def _per_row(f, fast, f_batched=None):
+    """f mapped over the rows of its argument: `f_batched` (default f) vmapped, or (fast path
+    `unbatched_single_row`) for a single row f called on it directly: a batch of one keeps a
+    unit axis in every array of the rollout, and XLA's loops over those shapes cost more."""
+    batched = jax.vmap(f if f_batched is None else f_batched)
 
     def mapped(zs):
         if zs.shape[0] != 1 or not fast.unbatched_single_row:
@@ -75,9 +75,17 @@ def _per_row(f, fast):
     return mapped
 
 
-def _chunked_values(f, fast):
+def as_batched(objective):
+    """The objective whose rollouts know they are vmapped (`simulate(batched=True)`); a
+    user's function objective as it is."""
+    if isinstance(objective, Objective):
+        return dataclasses.replace(objective, batched=True)
+    return objective
+
+
+def _chunked_values(f, fast, f_batched=None):
     """zs (R, d) -> f per row, in `_chunk_shape(R)` chunks evaluated one after another."""
-    per_row = _per_row(f, fast)
+    per_row = _per_row(f, fast, f_batched)
 
     def values(zs):
         chunks, size = _chunk_shape(zs.shape[0], fast)
@@ -88,7 +96,7 @@ def _chunked_values(f, fast):
     return values
 
 
-def _tangents(f, zs, directions, fast):
+def _tangents(f, zs, directions, fast, f_batched=None):
     """(f(zs) (P,), the directional derivatives (k, P)) along directions (k, P, d).
 
     The tangent axis is the outermost batch axis, (k, P, ...) arrays beside the primal
@@ -96,7 +104,7 @@ def _tangents(f, zs, directions, fast):
     run over contiguous rows. With the tangent axis inside the row axis, (P, k, ...), every
     broadcast strides (`benchmarks/README.md`).
     """
-    per_row = _per_row(f, fast)
+    per_row = _per_row(f, fast, f_batched)
     return jax.vmap(lambda v: jax.jvp(per_row, (zs,), (v,)), out_axes=(None, 0))(directions)
 
 
@@ -106,14 +114,14 @@ def _basis(zs, k):
     return jnp.broadcast_to(eye[:, None, :], (k,) + zs.shape)
 
 
-def _forward_values_and_gradients(f, fast, mesh=None):
+def _forward_values_and_gradients(f, fast, mesh=None, f_batched=None):
     """zs (P, d) -> (f(zs) (P,), df/dz (P, d)) by forward mode: one tangent per coordinate.
 
     With a mesh, the tangents are split over its devices and every device runs the (few) rows'
     primal rollouts: for fewer rows than devices, where splitting the rows would leave devices
     idle. The coordinates are padded with zero directions to a multiple of the device count.
     """
-    tangents_along = lambda zs, directions: _tangents(f, zs, directions, fast)  # noqa: E731
+    tangents_along = lambda zs, directions: _tangents(f, zs, directions, fast, f_batched)  # noqa: E731
     n_devices = 1
     if mesh is not None:
         n_devices = mesh.devices.size
@@ -142,17 +150,19 @@ def _evaluate(objective, z, n_devices, grad_mode=None):
     population = z.shape[0]
     fast = fast_paths_of(objective)
     if grad_mode == "forward" and 1 < n_devices and population < n_devices:
-        return _forward_values_and_gradients(_forward_cost(objective), fast, _mesh(n_devices))(z)
+        return _forward_values_and_gradients(_forward_cost(objective), fast, _mesh(n_devices),
+                                             _forward_cost(as_batched(objective)))(z)
     pad = _padded_rows(population, n_devices, grad_mode is None, fast) - population
     if pad:
         z = jnp.concatenate([z, jnp.repeat(z[:1], pad, axis=0)])
-    f = objective.search_cost
+    f, f_batched = objective.search_cost, as_batched(objective).search_cost
     if grad_mode is None:
-        local = _chunked_values(f, fast)
+        local = _chunked_values(f, fast, f_batched)
     elif grad_mode == "forward":
-        local = _forward_values_and_gradients(_forward_cost(objective), fast)
+        local = _forward_values_and_gradients(_forward_cost(objective), fast,
+                                              f_batched=_forward_cost(as_batched(objective)))
     else:
-        local = _per_row(jax.value_and_grad(f), fast)
+        local = _per_row(jax.value_and_grad(f), fast, jax.value_and_grad(f_batched))
     if n_devices > 1:
         rows = PartitionSpec("population")
         n_out = 1 if grad_mode is None else 2

@@ -59,6 +59,8 @@ class Objective(eqx.Module):
     dtype: object = eqx.field(static=True, default=None)
     autodiff: str = eqx.field(static=True, default="reverse")
     fast_paths: _fast_paths.FastPaths = eqx.field(static=True, default=_fast_paths.FastPaths())
+    # set by the batch evaluation that vmaps this objective (`simulate(batched=...)`)
+    batched: bool = eqx.field(static=True, default=False)
 
     @property
     def params(self) -> tuple[str, ...]:
@@ -100,7 +102,8 @@ class Objective(eqx.Module):
 
     def _one(self, scenario, controller):
         traj = simulate(scenario, controller, solver=self.solver, save_every=self.save_every,
-                        dtype=self.dtype, autodiff=self.autodiff, fast_paths=self.fast_paths)
+                        dtype=self.dtype, autodiff=self.autodiff, fast_paths=self.fast_paths,
+                        batched=self.batched or self.n_scenarios > 1)
         if callable(self.cost):
             value = jnp.asarray(self.cost(traj))
         else:

@@ -153,8 +153,8 @@ def _compiled_chunk(objective, args, length, n_devices, report, replicated=None)
     return compiled, channel, time.perf_counter() - t0
 
 
-@filter_jit(options=lambda args, dtype: setup_options(dtype, args[3]))
-def _start(tuner, box, key, fast_paths):
+@filter_jit
+def _start(tuner, box, key):
     """The tuner's first state and the loop's key, in one small compiled call (op by op, the
     first run in a process compiled every operation on its own: ~1 s)."""
     k_init, k_run = jax.random.split(key)
@@ -243,7 +243,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     signature = _signature(tuner, objective, n_iters, key_data)
 
     box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
-    state, k_run = _start(tuner, box, key, fast_paths_of(objective))
+    state, k_run = _start(tuner, box, key, compiler_options=setup_options(
+        getattr(objective, "dtype", None), fast_paths_of(objective)))
     population = tuner.population_size(objective.dim)
     hist = {k: np.full(n_iters, np.inf) for k in ("best", "mean", "wall_s")}
     hist["n_diverged"] = np.zeros(n_iters, dtype=np.int64)

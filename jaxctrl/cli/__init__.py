@@ -2,8 +2,8 @@
 
     jaxctrl list plants|scenarios|controllers
     jaxctrl tune [--scenario S --controller C --params a,b --cost iste --tuner pso,ga,...
-                  --budget EVALS --seed K --out DIR --checkpoint FILE --resume]  (cli_tune.py)
-    jaxctrl reproduce [all|chapterN|TABLE_ID ...] [--quick] --out DIR  (cli_reproduce.py)
+                  --budget EVALS --seed K --out DIR --checkpoint FILE --resume]  (cli/tune.py)
+    jaxctrl reproduce [all|chapterN|TABLE_ID ...] [--quick] --out DIR  (cli/reproduce.py)
     jaxctrl simulate [--scenario NAME] [--controller NAME] [--gains default|thesis|generic]
                      [--gain K=V[,V...] ...]
                      [--t1 T] [--dt DT] [--solver S] [--save-every K] [--out DIR]
@@ -66,26 +66,15 @@ def _split_cpu(requested):
 
     if requested is not None and requested < 1:
         raise _UsageError(f"--devices must be an integer >= 1, got {requested}")
-    preset = ("JAX_NUM_CPU_DEVICES" in os.environ
-              or "xla_force_host_platform_device_count" in os.environ.get("XLA_FLAGS", ""))
-    if requested is None and preset:
+    from .._backend import preset_cpu_devices, set_cpu_devices
+
+    if requested is None and preset_cpu_devices():
         return
     n = _available_cores() if requested is None else requested
-    if _backend_started():  # main() called again in one process (tests, notebooks)
+    if not set_cpu_devices(n):  # main() called again in one process (tests, notebooks)
         if requested is not None and requested != len(jax.devices()):
             raise _UsageError(f"--devices {requested}: JAX's backend already runs with "
                               f"{len(jax.devices())} device(s) in this process")
-        return
-    jax.config.update("jax_num_cpu_devices", int(n))
-
-
-def _backend_started() -> bool:
-    try:
-        from jax._src import xla_bridge
-
-        return bool(xla_bridge.backends_are_initialized())
-    except (ImportError, AttributeError):  # a JAX without it: assume started, change nothing
-        return True
 
 
 def _parse_gains(items):
@@ -110,10 +99,10 @@ def add_gain_set_argument(parser):
 
 
 def _build_parser():
-    from . import controllers, scenarios
-    from ._solvers import solver_names
+    from .. import controllers, scenarios
+    from .._solvers import solver_names
 
-    from ._version import __version__
+    from .._version import __version__
 
     parser = _Parser(prog="jaxctrl", description="Simulate and tune manipulator controllers.")
     parser.add_argument("--version", action="version", version=f"jaxctrl {__version__}")
@@ -146,11 +135,11 @@ def _build_parser():
                       help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
     add_gain_set_argument(cmp_)
-    from .cli_tune import add_parser as add_tune_parser
-    from .cli_tune import add_study_parser
+    from .tune import add_parser as add_tune_parser
+    from .tune import add_study_parser
 
-    from .cli_reproduce import add_parser as add_reproduce_parser
-    from .cli_schedule import add_parser as add_schedule_parser
+    from .reproduce import add_parser as add_reproduce_parser
+    from .schedule import add_parser as add_schedule_parser
 
     add_tune_parser(sub, _UsageError)
     add_study_parser(sub)
@@ -160,7 +149,7 @@ def _build_parser():
 
 
 def _cmd_list(args):
-    from . import controllers, plants, scenarios
+    from .. import controllers, plants, scenarios
 
     registry = {"plants": plants, "scenarios": scenarios, "controllers": controllers}[args.what]
     for name in registry.names():
@@ -171,7 +160,7 @@ def _cmd_list(args):
 def _metrics_table(traj):
     import numpy as np
 
-    from . import metrics
+    from .. import metrics
 
     e, tau, ts = traj.error, traj.tau, traj.ts
     rows = {
@@ -188,8 +177,8 @@ def _step_table(scenario, traj):
     from the step time and the output there, towards the step's amplitude); else None."""
     import numpy as np
 
-    from . import metrics
-    from .references import Step
+    from .. import metrics
+    from ..references import Step
 
     reference = scenario.reference
     if not isinstance(reference, Step):
@@ -221,7 +210,7 @@ def _write_outputs(out: Path, traj, table, info):
         writer.writerows(stacked.tolist())
     with open(out / "metrics.json", "w") as fh:
         json.dump({**info, "metrics": table}, fh, indent=2)
-    from .plotting import plot_trajectory
+    from ..plotting import plot_trajectory
 
     plot_trajectory(traj, out / "trajectory.png", title=f"{info['controller']} on {info['scenario']}")
 
@@ -229,10 +218,10 @@ def _write_outputs(out: Path, traj, table, info):
 def _cmd_simulate(args):
     import numpy as np
 
-    from . import controllers, scenarios
-    from .simulate import simulate
+    from .. import controllers, scenarios
+    from ..simulate import simulate
 
-    from . import cli_checks as check
+    from . import checks as check
 
     check.at_least("--save-every", args.save_every, 1)
     check.positive("--t1", args.t1)
@@ -285,12 +274,12 @@ def _cmd_simulate(args):
 
 
 def _cmd_compare(args):
-    from . import controllers
-    from .thesis import compare
+    from .. import controllers
+    from ..thesis import compare
 
-    from .cli_tune import parse_names
+    from .tune import parse_names
 
-    from . import cli_checks as check
+    from . import checks as check
 
     names = parse_names("--controllers", args.controllers, controllers.names(), "controllers",
                         _UsageError)
@@ -334,7 +323,7 @@ def main(argv=None) -> int:
             return 0
         distributed = None
         if args.command == "tune":
-            from . import distributed
+            from .. import distributed
 
             distributed.check_arguments(args.coordinator, args.num_processes, args.process_id)
         _split_cpu(args.devices)
@@ -345,19 +334,19 @@ def main(argv=None) -> int:
         if args.command == "compare":
             return _cmd_compare(args)
         if args.command == "tune":
-            from .cli_tune import cmd_tune
+            from .tune import cmd_tune
 
             return cmd_tune(args, _UsageError)
         if args.command == "schedule":
-            from .cli_schedule import cmd_schedule
+            from .schedule import cmd_schedule
 
             return cmd_schedule(args, _UsageError)
         if args.command == "reproduce":
-            from .cli_reproduce import cmd_reproduce
+            from .reproduce import cmd_reproduce
 
             return cmd_reproduce(args, _UsageError)
         if args.command == "study":
-            from .cli_tune import cmd_study
+            from .tune import cmd_study
 
             return cmd_study(args, _UsageError)
         return _cmd_simulate(args)

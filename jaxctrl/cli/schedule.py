@@ -23,8 +23,8 @@ DEFAULT_PRESET = "chapter3"
 
 
 def add_parser(sub):
-    from . import controllers, scenarios
-    from .networks import MEMBERSHIP_FUNCTIONS
+    from .. import controllers, scenarios
+    from ..networks import MEMBERSHIP_FUNCTIONS
 
     p = sub.add_parser("schedule", help="PSO data set over disturbance levels, ANFIS/MLP scheduling, "
                                         "comparison and ANOVA (Ch 2-3)")
@@ -80,7 +80,7 @@ def _parse_levels(flag, text, usage_error):
 
 
 def _preset(args):
-    from .schedule import THESIS_DATASETS
+    from ..schedule import THESIS_DATASETS
 
     for name, preset in THESIS_DATASETS.items():
         if preset["scenario"] == args.scenario and preset["controller"] == args.controller:
@@ -94,7 +94,7 @@ _PRINTED_MF = {"primf": "pimf", "dsimf": "dsigmf"}  # the thesis's labels (NOTES
 
 def _thesis_training(preset_tables):
     """{table: {mf: {gain: training error}}} of the thesis's training-error tables."""
-    from .thesis.tables import tables as thesis_tables
+    from ..thesis.tables import tables as thesis_tables
 
     out = {}
     for tid in preset_tables or ():
@@ -108,7 +108,7 @@ def _thesis_training(preset_tables):
 
 
 def _thesis_comparison(preset_tables):
-    from .thesis.tables import tables as thesis_tables
+    from ..thesis.tables import tables as thesis_tables
 
     for tid in preset_tables or ():
         if tid in ("3.4.6", "3.5.5"):
@@ -120,10 +120,10 @@ def _thesis_comparison(preset_tables):
 def cmd_schedule(args, usage_error) -> int:
     import jax
 
-    from . import networks, schedule, stats, tune
-    from .cli_tune import parse_names
+    from .. import networks, schedule, stats, tune
+    from .tune import parse_names
 
-    from . import cli_checks as check
+    from . import checks as check
 
     check.at_least("--seed", args.seed, 0)
     check.at_least("--block-size", args.block_size, 1)
@@ -248,7 +248,7 @@ def _anova_figure(groups, a, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .stats import anova_boxplot
+    from ..stats import anova_boxplot
 
     fig, ax = plt.subplots(figsize=(5, 3.5))
     anova_boxplot(list(groups.values()), list(groups), ax=ax, ylabel="J at the test levels",

@@ -26,8 +26,8 @@ POPULATION = {"pso": 20, "ga": 20, "nelder_mead": 4, "gradient": 4}
 
 
 def add_parser(sub, usage_error):
-    from . import controllers, scenarios
-    from .tune import COSTS, TUNERS
+    from .. import controllers, scenarios
+    from ..tune import COSTS, TUNERS
 
     p = sub.add_parser("tune", help="tune a controller's gains with PSO, GA, Nelder-Mead, gradients")
     p.add_argument("--scenario", default=DEFAULTS["scenario"], choices=scenarios.names(), metavar="S",
@@ -52,7 +52,7 @@ def add_parser(sub, usage_error):
     p.add_argument("--bounds", default=None, metavar="a=LO:HI,...",
                    help="search bounds per parameter (default [x/10, 10x] around the start)")
     p.add_argument("--out", default="results/tune", metavar="DIR")
-    from .cli import add_gain_set_argument
+    from . import add_gain_set_argument
 
     add_gain_set_argument(p)
     p.add_argument("--checkpoint", default=None, metavar="FILE",
@@ -96,7 +96,7 @@ def _parse_bounds(text, usage_error):
 
 
 def build_objective(args, usage_error):
-    from . import controllers, scenarios, tune
+    from .. import controllers, scenarios, tune
 
     overrides = {"t1": args.t1 if args.t1 is not None else DEFAULTS["t1"]}
     if args.dt is not None:
@@ -113,7 +113,7 @@ def build_objective(args, usage_error):
 
 
 def make_tuner(name, population):
-    from . import tune
+    from .. import tune
 
     size = population or POPULATION[name]
     if name == "pso":
@@ -126,7 +126,7 @@ def make_tuner(name, population):
 
 
 def _plot(results, path):
-    from .thesis.figures import convergence
+    from ..thesis.figures import convergence
 
     convergence({name: r.history for name, r in results.items()}, path)
 
@@ -134,9 +134,9 @@ def _plot(results, path):
 def cmd_tune(args, usage_error) -> int:
     import jax
 
-    from . import tune
+    from .. import tune
 
-    from . import cli_checks as check
+    from . import checks as check
 
     names = parse_names("--tuner", args.tuner, list(tune.TUNERS), "tuners", usage_error)
     check.at_least("--seed", args.seed, 0)
@@ -154,7 +154,7 @@ def cmd_tune(args, usage_error) -> int:
         raise usage_error(f"--resume: no checkpoint {args.checkpoint}.<tuner> exists for "
                           f"{', '.join(names)} (drop --resume to start afresh)")
     if args.resume:
-        from .tune.checkpoint import read_header
+        from ..tune.checkpoint import read_header
 
         for n in names:  # a file that is not a jaxctrl checkpoint is refused before compiling
             if Path(f"{args.checkpoint}.{n}").is_file():
@@ -189,7 +189,7 @@ def cmd_tune(args, usage_error) -> int:
                   bounds={p: [float(a), float(b)] for p, a, b in
                           zip(objective.params, objective.lo, objective.hi)})
     (out / "config.json").write_text(json.dumps(config, indent=1))
-    from .tabular import history_records, write_csv
+    from ..tabular import history_records, write_csv
 
     write_csv([dict(tuner=name, **row) for name, r in results.items() for row in history_records(r)],
               out / "history.csv")
@@ -211,7 +211,7 @@ def table(results, params) -> str:
 
 
 def add_study_parser(sub):
-    from .thesis.study import TABLES
+    from ..thesis.study import TABLES
 
     p = sub.add_parser("study", help="re-run the thesis's tuning tables and check its orderings")
     p.add_argument("--tables", default=",".join(TABLES), metavar="A,B",
@@ -227,9 +227,9 @@ def add_study_parser(sub):
 def cmd_study(args, usage_error) -> int:
     import sys
 
-    from .thesis import study
+    from ..thesis import study
 
-    from . import cli_checks as check
+    from . import checks as check
 
     tables = parse_names("--tables", args.tables, list(study.TABLES), "tables", usage_error)
     check.positive("--t1", args.t1, allow_none=False)
@@ -247,7 +247,7 @@ def cmd_study(args, usage_error) -> int:
     (out / "study.json").write_text(json.dumps(results, indent=1, default=float))
     text = study.format_tables(results)
     (out / "study.md").write_text(text + "\n")
-    from .tabular import study_records, write_csv
+    from ..tabular import study_records, write_csv
 
     write_csv(study_records(results), out / "study.csv")
     print(text)

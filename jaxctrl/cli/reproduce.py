@@ -28,10 +28,10 @@ def add_parser(sub):
 def cmd_reproduce(args, usage_error) -> int:
     from pathlib import Path
 
-    from .thesis import reproduce as rep
-    from .thesis.claims import update_reproduction
+    from ..thesis import reproduce as rep
+    from ..thesis.claims import update_reproduction
 
-    from . import cli_checks as check
+    from . import checks as check
 
     try:
         items = rep.select(args.selection)
@@ -54,7 +54,7 @@ def cmd_reproduce(args, usage_error) -> int:
                            command=command)
     print((out / "claims.md").read_text())
     if args.update_reproduction:
-        from .thesis.claims import format_claims
+        from ..thesis.claims import format_claims
 
         update_reproduction(args.update_reproduction, format_claims(report["claims"], command))
         print(f"updated the claims in {args.update_reproduction}")

@@ -1,0 +1,7 @@
+"""`python -m jaxctrl ...`: the `jaxctrl` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,172 @@
+"""The CPU fast paths as functions that plants and controllers call by name.
+
+A manipulator's vector field is a few products of (n, n) matrices with vectors, one solve
+D(q) qdd = rhs and a handful of sin/cos, evaluated at every stage of every step of every
+particle. Written with `jnp.linalg.solve`, `@` and `jnp.sin`, XLA's CPU backend runs them
+under `vmap` as small LAPACK calls, batched `dot`s and element-at-a-time float64 sin/cos, each
+its own kernel outside the step's fused arithmetic. These functions compute the same values
+in forms that XLA fuses and vectorises:
+
+| function            | fast form                                                     | plain form          |
+|---------------------|---------------------------------------------------------------|---------------------|
+| `sincos(x)`         | `trig.sincos` (one argument reduction, polynomials), batched   | `jnp.sin`, `jnp.cos`|
+|                     | rollouts only                                                 |                     |
+| `solve(A, b)`       | n <= 3: the adjugate (Cramer's rule), entry by entry           | `jnp.linalg.solve`  |
+| `matvec(A, x)`      | n <= 4 columns: multiply-adds of entries                      | `A @ x`             |
+| `rmatvec(A, x)`     | `A^T x` as a multiply and a sum along A's own axis             | `A.T @ x`           |
+| `vector(entries)`   | entries to a vector by selects against one-hot masks           | `jnp.stack`         |
+| `matrix(rows)`      | rows of entries to a matrix, the same way                     | `jnp.stack`         |
+
+Under `vmap`, `jnp.stack` of per-row scalars is a stack along a new major axis and a
+transpose (the batch axis goes first): a concatenate along the minor axis and a copy, which
+XLA's CPU backend runs as branching per-element loops that do not vectorise, and every later
+read of an entry is a strided slice of them. A select of each entry against a constant one-hot
+mask is plain elementwise arithmetic, which XLA fuses with whatever computes the entries and
+whatever reads them.
+
+Which form runs is decided when a rollout is traced, by the `FastPaths` that
+`jaxctrl.simulate` makes active for it (`active(paths)`, a context manager around the trace);
+outside a rollout (a user calling `plant.mass_matrix(q)`) the plain forms run. Every form
+gives the plain one's values to rounding (tested), works under `jit`, `vmap`, `grad` and
+`jvp`, and a plant written in plain `jnp` works the same, only without this speed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+from typing import Optional
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import trig
+
+# the largest system solved by the adjugate, the most columns multiplied entry by entry
+SOLVE_MAX = 3
+MATVEC_MAX = 4
+ASSEMBLE_MAX = 16  # entries of a vector or matrix assembled by selects
+
+_ACTIVE: contextvars.ContextVar = contextvars.ContextVar("jaxctrl_fast_paths", default=None)
+
+
+@contextlib.contextmanager
+def active(paths):
+    """Make `paths` (a `FastPaths`, or None for the plain forms) the ones these functions use
+    while the block runs (`jaxctrl.simulate` wraps its trace in it)."""
+    token = _ACTIVE.set(paths)
+    try:
+        yield
+    finally:
+        _ACTIVE.reset(token)
+
+
+def current() -> Optional[object]:
+    """The `FastPaths` active now (None: the plain forms)."""
+    return _ACTIVE.get()
+
+
+def _on(name: str) -> bool:
+    paths = _ACTIVE.get()
+    return paths is not None and bool(getattr(paths, name))
+
+
+def sincos(x):
+    """(sin x, cos x); in a batched rollout with the "trig" path, one shared reduction."""
+    if _on("trig"):
+        return trig.sincos(x)
+    return jnp.sin(x), jnp.cos(x)
+
+
+def sin(x):
+    """sin x (see `sincos`)."""
+    return sincos(x)[0] if _on("trig") else jnp.sin(x)
+
+
+def cos(x):
+    """cos x (see `sincos`)."""
+    return sincos(x)[1] if _on("trig") else jnp.cos(x)
+
+
+def _small(name: str, size: int, limit: int) -> bool:
+    return _on(name) and size <= limit
+
+
+def solve(A, b):
+    """x with A x = b, A (n, n), b (n,); by the adjugate for n <= 3 with "small_linalg"."""
+    n = b.shape[0] if b.ndim == 1 else -1
+    if not (A.ndim == 2 and A.shape == (n, n) and _small("small_linalg", n, SOLVE_MAX)):
+        return jnp.linalg.solve(A, b)
+    a = [[A[i, j] for j in range(n)] for i in range(n)]
+    return vector(solve_entries(a, [b[i] for i in range(n)]))
+
+
+def solve_entries(a, b):
+    """x with a x = b from entries (a[i][j], b[i] scalars, n <= 3); returns [x_i]."""
+    n = len(b)
+    if n == 1:
+        return [b[0] / a[0][0]]
+    if n == 2:
+        det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+        return [(a[1][1] * b[0] - a[0][1] * b[1]) / det,
+                (a[0][0] * b[1] - a[1][0] * b[0]) / det]
+    # cofactors c_ij; x = adj(a) b / det with adj(a)_ij = c_ji
+    c = [[a[(i + 1) % 3][(j + 1) % 3] * a[(i + 2) % 3][(j + 2) % 3]
+          - a[(i + 1) % 3][(j + 2) % 3] * a[(i + 2) % 3][(j + 1) % 3] for j in range(3)]
+         for i in range(3)]
+    det = a[0][0] * c[0][0] + a[0][1] * c[0][1] + a[0][2] * c[0][2]
+    return [(c[0][i] * b[0] + c[1][i] * b[1] + c[2][i] * b[2]) / det for i in range(3)]
+
+
+def matvec(A, x):
+    """A @ x for A (m, n), x (n,); multiply-adds of entries for n <= 4 with "small_linalg"."""
+    if not (A.ndim == 2 and x.ndim == 1 and _small("small_linalg", A.shape[1], MATVEC_MAX)
+            and A.shape[0] <= MATVEC_MAX):
+        return A @ x
+    m, n = A.shape
+    rows = []
+    for i in range(m):
+        acc = A[i, 0] * x[0]
+        for j in range(1, n):
+            acc = acc + A[i, j] * x[j]
+        rows.append(acc)
+    return vector(rows)
+
+
+def rmatvec(A, x):
+    """A^T @ x for A (k, n), x (k,); with "small_linalg" a multiply and a sum over A's first
+    axis (no transpose of A, no batched dot)."""
+    if not (A.ndim == 2 and x.ndim == 1 and _on("small_linalg")):
+        return A.T @ x
+    return jnp.sum(A * x[:, None], axis=0)
+
+
+def _assemble(entries, shape):
+    """Same-shaped entries (row-major, `shape` of them) as one array of shape `shape`
+    followed by the entries' shape, by selects against one-hot masks."""
+    entries = jnp.broadcast_arrays(*entries)
+    extra = entries[0].ndim
+    index = np.arange(len(entries)).reshape(shape).reshape(shape + (1,) * extra)
+    out = jnp.broadcast_to(jnp.expand_dims(entries[0], tuple(range(len(shape)))),
+                           shape + entries[0].shape)
+    for k in range(1, len(entries)):
+        out = jnp.where(index == k, jnp.expand_dims(entries[k], tuple(range(len(shape)))), out)
+    return out
+
+
+def vector(entries):
+    """`jnp.stack(entries)`; with "small_linalg" assembled by selects (module docstring)."""
+    entries = list(entries)
+    if not _on("small_linalg") or len(entries) > ASSEMBLE_MAX:
+        return jnp.stack(entries)
+    return _assemble(entries, (len(entries),))
+
+
+def matrix(rows):
+    """`jnp.stack([jnp.stack(row) for row in rows])`; with "small_linalg" assembled by
+    selects (module docstring)."""
+    rows = [list(row) for row in rows]
+    m, n = len(rows), len(rows[0])
+    if not _on("small_linalg") or m * n > ASSEMBLE_MAX:
+        return jnp.stack([jnp.stack(row) for row in rows])
+    return _assemble([e for row in rows for e in row], (m, n))
