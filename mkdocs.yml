@@ -9,6 +9,7 @@ nav:
   - Home: index.md
   - Command line: cli.md
   - Performance: performance.md
+  - Readings of the thesis: thesis-readings.md
   - API reference:
       - Simulation: api/simulate.md
       - Plants: api/plants.md

@@ -6,7 +6,7 @@ the plant is driven by tau + tau_d(t).
 - `NoDisturbance`: tau_d = 0.
 - `StepDisturbance`: tau_d = magnitude for t >= t_step. `StepDisturbance.percent_of_max`
   builds the thesis's "x % torque disturbance": x % of the plant's maximum operating torque
-  (NOTES.md item 10; §3.4: 10 % of 0.8e4 N m = 800 N m on each joint of the 2-DOF arm).
+  (reading 10, docs/thesis-readings.md; §3.4: 10 % of 0.8e4 N m = 800 N m on each joint of the 2-DOF arm).
 - `SinusoidalDisturbance`: tau_d = amplitude sin(omega t + phase) (the thesis's
   [5, 0.5, 0.5] sin 5t on the OTDIRM, [0.5, 0.55] sin 5t on the lab arm).
 - `FunctionDisturbance`: any user function of t.
@@ -55,7 +55,7 @@ class StepDisturbance(AbstractDisturbance):
 
     @classmethod
     def percent_of_max(cls, percent, max_torque, n_dof: int, t_step=0.0) -> "StepDisturbance":
-        """A step of `percent` % of `max_torque` on each of `n_dof` joints (NOTES item 10)."""
+        """A step of `percent` % of `max_torque` on each of `n_dof` joints (reading 10)."""
         check_nonnegative("StepDisturbance", "percent", percent)
         check_nonnegative("StepDisturbance", "max_torque", max_torque)
         magnitude = jnp.full(n_dof, 0.01 * jnp.asarray(percent, dtype=float) * max_torque)

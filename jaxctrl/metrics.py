@@ -8,11 +8,11 @@ scalar or (n,) per channel (reduction is left to the caller, as in optax's losse
     ISTE : b = 1, m = 2      IATE : b = 1, m = 1      IST2E : b = 2, m = 2
     MSE  = mean(x^2)                                      (4.59)
     TV   = sum_j |u_{j+1} - u_j|                          (4.95)
-    2-norm of input = (sum_k u_k^2)^(1/2)                 (NOTES item 9: grid dependent)
+    2-norm of input = (sum_k u_k^2)^(1/2)                 (reading 9: grid dependent)
 
 and the reaching times: the empirical `reaching_time` (first time after which |s| stays within a
 band) and the thesis's closed forms (5.18), (5.77), (5.135), plus the nonsingular terminal
-sliding-mode formula of Feng, Yu & Man (2002) that NOTES item 2 recommends; `step_info`
+sliding-mode formula of Feng, Yu & Man (2002) that reading 2 recommends; `step_info`
 (python-control's step-response keys, `jaxctrl.step_info`).
 
 The time grid of an integral must increase: a concrete grid is checked at once (ValueError), a
@@ -89,7 +89,7 @@ def total_variation(ts, x) -> Array:
 
 
 def input_2norm(ts, x) -> Array:
-    """(sum_k x_k^2)^(1/2) per channel over the samples (grid dependent, NOTES item 9)."""
+    """(sum_k x_k^2)^(1/2) per channel over the samples (grid dependent, reading 9)."""
     x = jnp.asarray(x)
     return jnp.sqrt(jnp.sum(x * x, axis=0))
 

@@ -11,10 +11,10 @@ takes seconds; `make(name, t1=30.0, dt=1e-4)` gives the thesis's grid.
 | three_link_ch3   | three_link_planar   | §3.5 multi-sines       | 10 % of 8000 N m step at 1 s   | 0, 0                      | 5, 1e-3    |
 | otdirm_ch4_smc   | otdirm (g = 9.8)    | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [0, 1, 1], [1, 0, 0]      | 5, 1e-4    |
 | otdirm_ch4       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0           | 5, 1e-4    |
-| otdirm_ch5       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0 (NOTES 15)| 5, 1e-4    |
+| otdirm_ch5       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0 (reading 15)| 5, 1e-4    |
 | two_link_lab     | two_link_lab        | [sin t, cos t]         | [.5, .55] sin 5t               | [0, 1], [1, 0]            | 5, 1e-3    |
 
-Choices the thesis leaves open (NOTES.md items 10 and 15): the single link's maximum
+Choices the thesis leaves open (readings 10 and 15, docs/thesis-readings.md): the single link's maximum
 operating torque (1 N m here) and its unit-step reference; the 2-DOF arm's reference and initial
 state (those of §4.8.2); the step disturbances start at t_step = 1 s so that their rejection is
 visible; the 3-DOF arm uses the 2-DOF arm's 8000 N m maximum torque (its tables are the 2-DOF

@@ -34,6 +34,7 @@ Example:
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from typing import Callable, Optional
 
@@ -53,7 +54,7 @@ from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
 from .plants import AbstractManipulator
-from .plants._base import mass_matrix_is_bad, mass_matrix_message
+from .plants._base import AtState, evaluated, mass_matrix_is_bad, mass_matrix_message
 from .scenarios import Scenario
 
 STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
@@ -113,41 +114,32 @@ class _Options:
     batched: bool = False
 
 
-def _same_arm(model, plant) -> bool:
-    """Whether `model` is `plant` inside this trace: the same type and structure, every array
-    leaf the same value (`share_plant` and `filter_jit` pass a shared array once)."""
-    if model is plant:
-        return True
-    if type(model) is not type(plant):
-        return False
-    a, tree_a = jax.tree_util.tree_flatten(model)
-    b, tree_b = jax.tree_util.tree_flatten(plant)
-    return tree_a == tree_b and all(x is y for x, y in zip(a, b))
-
-
-def _evaluated(scenario, controller, measurement):
-    """(the plant, the controller) with the plant's model terms evaluated once at the measured
-    state and given to every model of the controller that is the plant."""
+def _evaluated(scenario, measurement):
+    """The plant with its model terms evaluated once at the measured state (a manipulator's
+    `at_state`), or the plant itself."""
     plant = scenario.plant
     if not isinstance(plant, AbstractManipulator):
-        return plant, controller
-    here = plant.at_state(measurement.q, measurement.qd)
-    controller = jax.tree_util.tree_map(
-        lambda m: here if isinstance(m, AbstractManipulator) and _same_arm(m, plant) else m,
-        controller, is_leaf=lambda x: isinstance(x, AbstractManipulator))
-    return here, controller
+        return plant
+    return plant.at_state(measurement.q, measurement.qd)
+
+
+def _controller_context(plant):
+    """The context the controller runs in: the plant's evaluated terms given to every model
+    of the controller that is the plant (`plants.model_terms`)."""
+    return evaluated(plant) if isinstance(plant, AtState) else contextlib.nullcontext()
 
 
 def _closed_loop(t, y, args):
     scenario, controller = args
     plant_state, ctrl_state = y
     m = Measurement(*scenario.plant.measure(plant_state))
-    plant, controller = _evaluated(scenario, controller, m)
+    plant = _evaluated(scenario, m)
     ref = scenario.reference(t)
-    tau = controller(t, m, ref, ctrl_state)
+    with _controller_context(plant):
+        tau = controller(t, m, ref, ctrl_state)
+        d_ctrl = controller.state_derivative(t, m, ref, ctrl_state)
     tau_d = scenario.disturbance(t, plant.n_dof)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
-    d_ctrl = controller.state_derivative(t, m, ref, ctrl_state)
     return d_plant, d_ctrl
 
 
@@ -156,13 +148,13 @@ def _sample(t, y, args):
     scenario, controller = args
     plant_state, ctrl_state = y
     m = Measurement(*scenario.plant.measure(plant_state))
-    _, controller = _evaluated(scenario, controller, m)
     ref = scenario.reference(t)
-    tau = controller(t, m, ref, ctrl_state)
+    with _controller_context(_evaluated(scenario, m)):
+        tau = controller(t, m, ref, ctrl_state)
+        outputs = controller.outputs(t, m, ref, ctrl_state)
     return dict(
         q=m.q, qd=m.qd, q_ref=ref.q, qd_ref=ref.qd, tau=tau,
-        tau_d=scenario.disturbance(t, scenario.n_dof),
-        outputs=controller.outputs(t, m, ref, ctrl_state),
+        tau_d=scenario.disturbance(t, scenario.n_dof), outputs=outputs,
     )
 
 

@@ -89,7 +89,7 @@ def _preset(args):
 
 
 _TRAINING_GAINS = {"2.6.1": ("K_w", "phi", "lam1"), "3.3.1": ("K_w", "phi")}
-_PRINTED_MF = {"primf": "pimf", "dsimf": "dsigmf"}  # the thesis's labels (NOTES)
+_PRINTED_MF = {"primf": "pimf", "dsimf": "dsigmf"}  # the thesis's labels (docs/thesis-readings.md)
 
 
 def _thesis_training(preset_tables):

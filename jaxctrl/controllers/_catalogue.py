@@ -159,7 +159,7 @@ CATALOGUE: dict[str, ControllerSpec] = {
 
 # --- RBF neural-network variants (Ch 4-5) and their observer-based forms ----------------------
 # The surface gains, K_w and phi are the model-based controller's (the thesis reuses them);
-# k1 = 10 (> 2, Theorem 4.3.1), B = 50, 7 RBF neurons, chosen here (NOTES item 7).
+# k1 = 10 (> 2, Theorem 4.3.1), B = 50, 7 RBF neurons, chosen here (reading 7).
 _NN = dict(k1=10.0, B=50.0)
 # generic plants: k1 = 2.5 (still > 2): k1 = 10 on the lab arm's D ~ 5e-3 kg m^2 is a 2000 /s
 # loop that RK4 at 1e-3 s cannot resolve.
@@ -170,7 +170,7 @@ _NNAO = dict(Lambda1=200.0, Lambda3=200.0, B_o=100.0, omega_f=2000.0)
 _NN_OPTIONS = dict(switching="tanh", include_tau0=False, adapt=True, neurons=7)
 # phi_twice=False: the printed s_hat = s / phi then tanh(s_hat / phi) (4.40), (4.43) gives a loop
 # gain ~ K_w / phi^2 (6e4 per s with BSMC's phi = 0.004) that the 1e-4 s grid cannot resolve
-# (the rollout diverges); `phi_twice=True` selects the printed form (NOTES item 4).
+# (the rollout diverges); `phi_twice=True` selects the printed form (reading 4).
 # law_form="printed": (4.43) and its twins, tau = Lambda3 s_hat + K tanh(s_hat / phi) + W^T sigma(X_hat)
 # with s_hat = s / phi and X_hat from p_hat (4.41); the default is the NN law of the full-state
 # variant fed q_hat, q_hat_dot (k1 s, s divided by phi once, X_hat from q_hat_dot (4.23)).

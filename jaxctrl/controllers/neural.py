@@ -3,18 +3,18 @@ NNIBTSMC (Theorems 4.3.1, 4.6.1, 4.10.1, 5.3.1, 5.7.1, 5.11.1).
 
 With s = qd_r - qd from the family's surface and X = [qdd_d, qd_d, q_d, qd, q] (4.7),
 
-    tau     = tau_c + tau_NN                    (NOTES.md item 14; `include_tau0=True` adds tau_0)
+    tau     = tau_c + tau_NN                    (reading 14, docs/thesis-readings.md; `include_tau0=True` adds tau_0)
     tau_c   = k1 s + K f(s / phi),  K = K_w D(q)
     tau_NN  = W_hat^T sigma(X)                  (4.8)
     W_hat_dot = B sigma(X) s^T                  (4.10), (4.67), (4.135), (5.26), ...
 
 tau_NN learns f(X) = D qdd_r + C qd_r + F + G (4.7), the model-based part itself, so adding
-tau_0 as well compensates twice (NOTES item 14): the default leaves it out. `adapt=False`
+tau_0 as well compensates twice (reading 14): the default leaves it out. `adapt=False`
 freezes the weights (the comparison the tests make). The theorems need k1 > 2.
 `reaching_sign = -1` flips tau_c (the tests' broken law).
 
 `phi_twice=True` divides the surface by phi before it enters the law, s_hat = s / phi, and
-then uses f(s_hat / phi): the printed observer-based laws (4.40), (4.43) (NOTES item 4).
+then uses f(s_hat / phi): the printed observer-based laws (4.40), (4.43) (reading 4).
 `network_velocity="p_hat"` builds X_hat from the observer's p_hat (4.41) where the measurement
 is an observer `Estimate` (the default uses the velocity the surface uses, q_hat_dot (4.23)).
 The printed observer-based laws (4.43), (4.80), (4.149), (5.38), (5.97), (5.154),

@@ -1,6 +1,6 @@
 """The RBFNN adaptive observer NNAO, Eqs. (4.19)-(4.30), and its composition with any controller.
 
-Positions q are measured, velocities p = qd estimated (NOTES.md item 6):
+Positions q are measured, velocities p = qd estimated (reading 6, docs/thesis-readings.md):
 
     q_hat_dot = p_hat + Lambda1 q_tilde                                            (4.23)
     p_hat_dot = W_o^T sigma_o(q_hat, p_hat) + D^-1(q) tau + Lambda2 q_tilde
@@ -11,7 +11,7 @@ with q_tilde = q - q_hat, p_tilde = p - p_hat and Lambda2 = Lambda1 Lambda3 (aft
 W_o^T sigma_o approximates H(q, p) = -D^-1 (C p + G + F) (4.21).
 
 As printed the correction needs q_tilde_dot = p_tilde - Lambda1 q_tilde, and (4.30) needs p_tilde:
-the velocity being estimated (NOTES item 13). `form`:
+the velocity being estimated (reading 13). `form`:
 - "realisable" (default): q_tilde_dot is a first-order filtered derivative of the measured
   q_tilde, omega_f (q_tilde - r) with r_dot = omega_f (q_tilde - r), and p_tilde is estimated
   as that plus Lambda1 q_tilde; only positions are used.
@@ -32,6 +32,7 @@ from .._custom_types import Array
 from ..fast_paths import kernels
 from ..networks import RBFLayer
 from ..plants import AbstractManipulator
+from ..plants._base import model_terms
 from ._base import AbstractController, Measurement
 
 
@@ -91,7 +92,7 @@ class NNAO(eqx.Module):
         q_tilde = measurement.q - q_hat
         q_tilde_dot, p_tilde = self._velocity_error_terms(measurement, state)
         sigma = self.network(jnp.concatenate([q_hat, p_hat]))
-        D = self.model.mass_matrix(measurement.q)
+        D = model_terms(self.model, measurement.q, measurement.qd).D
         q_hat_dot = p_hat + self.Lambda1 * q_tilde
         p_hat_dot = (kernels.rmatvec(weights, sigma) + kernels.solve(D, tau) + self.Lambda2 * q_tilde
                      + self.Lambda3 * q_tilde_dot)

@@ -35,18 +35,14 @@ from .._custom_types import Array
 from ..fast_paths import kernels
 from ..disturbances import AbstractDisturbance
 from ..plants import AbstractManipulator
+from ..plants._base import model_terms
 from ._base import AbstractController, Measurement, no_state
 
 
 def computed_torque(model: AbstractManipulator, measurement: Measurement, qdd_command):
     """tau = D(q) qdd_command + C(q, qd) qd + G(q) + F(qd), the inverse dynamics of (2.1)."""
-    q, qd = measurement
-    return (
-        kernels.matvec(model.mass_matrix(q), qdd_command)
-        + model.coriolis_torque(q, qd)
-        + model.gravity(q)
-        + model.friction(qd)
-    )
+    at = model_terms(model, *measurement)  # the closed loop's, when the model is the plant
+    return kernels.matvec(at.D, qdd_command) + at.Cqd + at.G + at.F
 
 
 def _feedforward(disturbance: Optional[AbstractDisturbance], t, n):

@@ -1,4 +1,4 @@
-"""The signed power sig(x)^a = sign(x) |x|^a of the terminal surfaces (NOTES.md item 2).
+"""The signed power sig(x)^a = sign(x) |x|^a of the terminal surfaces (reading 2, docs/thesis-readings.md).
 
 The thesis writes e^(Omega1/Omega2) on signed errors; read as the real odd root
 sig(e)^a. Its derivative a |x|^(a-1) is finite at x = 0 for a >= 1 but its second derivative is

@@ -6,7 +6,7 @@ One law, composed of a surface (`jaxctrl.controllers.surfaces`) and a switching 
     tau_0 = D(q) (qdd_d + v_eq) + C(q, qd) qd + G(q) + F(qd)   (equivalent control)
     tau_c = D(q) (v_cross + scale K_w f(s / phi))              (corrective control)
 
-with K = K_w D(q) (NOTES.md item 5) and f one of sign, tanh, sat (2.24), clip. The surfaces:
+with K = K_w D(q) (reading 5, docs/thesis-readings.md) and f one of sign, tanh, sat (2.24), clip. The surfaces:
 
 | name    | surface (eqs.)                          | f default | thesis law               |
 |---------|-----------------------------------------|-----------|--------------------------|
@@ -15,7 +15,7 @@ with K = K_w D(q) (NOTES.md item 5) and f one of sign, tanh, sat (2.24), clip. T
 | bsmc    | (1 + lambda1) e + ed (2.38)             | tanh      | (2.43) + (2.49)          |
 | pidsmcb | K_p e + K_i int e + K_d ed (3.1)        | tanh      | (3.5) + (3.15)           |
 | ibsmc   | e + ed + lambda1 e + lambda2 int e      | tanh      | (4.119) + (4.127)        |
-| tsmc    | nonsingular terminal (NOTES item 2)     | tanh      | (5.7) + (5.17)           |
+| tsmc    | nonsingular terminal (reading 2)     | tanh      | (5.7) + (5.17)           |
 | btsmc   | backstepping terminal (5.65)            | tanh      | (5.69) + (5.76)          |
 | ibtsmc  | integral backstepping terminal (5.123)  | tanh      | (5.127) + (5.134)        |
 
@@ -33,15 +33,17 @@ import jax.numpy as jnp
 from .._custom_types import Array
 from ..fast_paths import kernels
 from ..plants import AbstractManipulator
+from ..plants._base import model_terms as evaluated_terms
 from ._base import AbstractController, no_state
 from .surfaces import AbstractSurface
 from .switching import check_switching, switch
 
 
 def model_terms(model: AbstractManipulator, q, qd):
-    """D(q) and h = C(q, qd) qd + G(q) + F(qd) of the nominal model."""
-    h = model.coriolis_torque(q, qd) + model.gravity(q) + model.friction(qd)
-    return model.mass_matrix(q), h
+    """D(q) and h = C(q, qd) qd + G(q) + F(qd) of the nominal model (the closed loop's own
+    evaluation when the model is the plant, `plants.model_terms`)."""
+    at = evaluated_terms(model, q, qd)
+    return at.D, at.Cqd + at.G + at.F
 
 
 class SlidingModeController(AbstractController):

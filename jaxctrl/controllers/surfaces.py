@@ -14,7 +14,7 @@ For the surfaces of the form s = ed + g(e, int e) = qd_r - qd (all but the nonsi
 one), v_eq = dg/dt = qdd_r - qdd_d: the NN variants' f(X) = D qdd_r + C qd_r + F + G (4.7).
 
 The (1/s^T)(c) terms of (4.121), (5.71), (5.129) are read as the pseudo-inverse of the row s^T,
-s (s^T s)^-1 c (NOTES.md item 3), regularised as s c / (s^T s + pinv_eps); `joint_wise=True`
+s (s^T s)^-1 c (reading 3, docs/thesis-readings.md), regularised as s c / (s^T s + pinv_eps); `joint_wise=True`
 reads them joint by joint instead, s_i c_i / (s_i^2 + pinv_eps). Default pinv_eps = 1e-2
 (the term is then bounded by |c| / (2 sqrt(eps))).
 """
@@ -116,12 +116,12 @@ class IntegralBacksteppingSurface(AbstractSurface):
 class TerminalSurface(AbstractSurface):
     """Terminal sliding surfaces of TSMC, a = Omega1 / Omega2.
 
-    form "nonsingular" (default, NOTES.md item 2; Feng, Yu & Man 2002):
+    form "nonsingular" (default, reading 2, docs/thesis-readings.md; Feng, Yu & Man 2002):
         s = e + sig(ed)^a / lambda,   v_eq = (lambda / a) sig(ed)^(2 - a),
     finite-time reaching for 1 < a < 2, the thesis's stated range and reaching times (§5.5).
     form "printed" (5.2), (5.7):
         s = ed + sig(e)^a / lambda,   v_eq = (a / lambda) |e|^(a - 1) ed,
-    which for a > 1 converges slower than exponentially on the surface (NOTES.md item 2).
+    which for a > 1 converges slower than exponentially on the surface (reading 2, docs/thesis-readings.md).
     """
 
     lam: Array

@@ -5,7 +5,7 @@
 The network output is W^T sigma(X) (4.1) with the weights W (m, n) held *outside* the layer, as
 controller state adapted by W_dot = B sigma(X) s^T (4.10): the layer is the fixed basis.
 
-The thesis gives no centres, widths or neuron count (NOTES.md item 7). `RBFLayer.diagonal_grid`
+The thesis gives no centres, widths or neuron count (reading 7, docs/thesis-readings.md). `RBFLayer.diagonal_grid`
 places m centres on the diagonal C_i = c_i (1, ..., 1), c_i evenly spaced in [lo, hi]: the
 inputs X = [qdd_d, qd_d, q_d, qd, q] of the thesis's references (unit sinusoids) stay in about
 [-1.5, 1.5] per component, and a full grid is impossible in 15 dimensions (7^15 neurons). The

@@ -83,7 +83,7 @@ _OTDIRM_FRICTION = dict(viscous=[20.0, 4.0, 4.0], coulomb=[0.8, 0.16, 0.16])
 
 
 def otdirm(m1=3.0, m2=2.0, m3=2.5, L1=0.14, L2=0.32, g=9.81, friction=None) -> Otdirm:
-    """Lagrangian-consistent OTDIRM (NOTES.md), Table 4.8.1 values and §4.5 friction."""
+    """Lagrangian-consistent OTDIRM (docs/thesis-readings.md, reading 1), Table 4.8.1 values and §4.5 friction."""
     _positive("otdirm", m1=m1, m2=m2, m3=m3, L1=L1, L2=L2)
     fr = make_friction("otdirm", friction, 3, Friction(**_OTDIRM_FRICTION))
     return Otdirm(m1=m1, m2=m2, m3=m3, L1=L1, L2=L2, g=g, joint_friction=fr)

@@ -13,6 +13,8 @@ tau = tau_control + tau_d (the convention of Eq. 3.24, "input torque disturbance
 from __future__ import annotations
 
 import abc
+import contextlib
+import contextvars
 from typing import ClassVar
 
 import equinox as eqx
@@ -115,10 +117,11 @@ class AbstractManipulator(AbstractPlant):
 
 class AtState(AbstractManipulator):
     """A manipulator with its model terms evaluated at one state (q, qd): the closed loop
-    builds it once per vector-field evaluation and gives it both to the plant's dynamics and,
-    where the controller's nominal model is the plant itself, to the controller, so that
-    D(q), C(q, qd) qd, G(q) and F(qd) are computed once for both. Asked at another state (an
-    observer's estimate), it evaluates the arm there."""
+    builds it once per vector-field evaluation, drives the plant's dynamics with it and makes
+    it the `evaluated` terms while the controller runs, so that a controller whose nominal
+    model is the plant itself (`model_terms`) reads D(q), C(q, qd) qd, G(q) and F(qd) instead
+    of computing them again. Asked at another state (an observer's estimate), it evaluates the
+    arm there."""
 
     parameter_names: ClassVar[tuple[str, ...]] = ()
     arm: AbstractManipulator
@@ -168,6 +171,41 @@ class AtState(AbstractManipulator):
 
     def at_state(self, q, qd):
         return self if self._here(q, qd) else self.arm.at_state(q, qd)
+
+
+_EVALUATED: contextvars.ContextVar = contextvars.ContextVar("jaxctrl_evaluated", default=None)
+
+
+@contextlib.contextmanager
+def evaluated(at: "AtState"):
+    """While the block runs, `model_terms` answers from `at` for its arm at its state (the
+    closed loop wraps the controller's calls in it)."""
+    token = _EVALUATED.set(at)
+    try:
+        yield
+    finally:
+        _EVALUATED.reset(token)
+
+
+def _same_arm(model, arm) -> bool:
+    """Whether `model` is `arm` inside this trace: same type and structure, every array leaf
+    the same object (`simulate.share_plant` and `filter_jit` pass a shared array once)."""
+    if model is arm:
+        return True
+    if type(model) is not type(arm):
+        return False
+    a, tree_a = jax.tree_util.tree_flatten(model)
+    b, tree_b = jax.tree_util.tree_flatten(arm)
+    return tree_a == tree_b and all(x is y for x, y in zip(a, b))
+
+
+def model_terms(model: AbstractManipulator, q, qd) -> AtState:
+    """`model`'s D(q), C(q, qd) qd, G(q), F(qd) at (q, qd): the closed loop's own evaluation
+    when `model` is the plant and (q, qd) the measured state, else evaluated here."""
+    at = _EVALUATED.get()
+    if at is not None and at._here(q, qd) and _same_arm(model, at.arm):
+        return at
+    return AtState(model, q, qd)
 
 
 def make_friction(owner: str, friction, n_dof: int, default: Friction) -> Friction:

@@ -1,6 +1,6 @@
 """The 3-DOF overhead transmission line de-icing robot manipulator (OTDIRM), §4.2 and §4.5.
 
-Two models (NOTES.md, "OTDIRM"):
+Two models (docs/thesis-readings.md, reading 1 and "The OTDIRM"):
 
 `Otdirm`: the Lagrangian-consistent model that fits most printed entries of (4.58).
 Joint 1 revolute about the vertical axis, link 1 a horizontal offset L1 (a uniform rod turning
@@ -65,7 +65,7 @@ class _OtdirmParameters(AbstractManipulator):
 
 
 class Otdirm(_OtdirmParameters):
-    """Lagrangian-consistent OTDIRM (NOTES.md reading of Eq. 4.58), D, C, G in closed form."""
+    """Lagrangian-consistent OTDIRM (reading 1 of Eq. 4.58, docs/thesis-readings.md), D, C, G in closed form."""
 
     n_dof: ClassVar[int] = 3
     parameter_names: ClassVar[tuple[str, ...]] = ("m1", "m2", "m3", "L1", "L2")

@@ -162,7 +162,7 @@ def dataset(scenario, controller: str, params: Sequence[str], levels, *, test_le
              {**_controllers.defaults(controller, scenario.plant, gain_set),
               **dict(options.get("gains") or {})}.items()
              if g not in params}
-    from .. import __version__
+    from .._version import __version__
 
     provenance = dict(
         scenario=name, t1=float(scenario.t1), dt=float(scenario.dt), controller=controller,

@@ -2,9 +2,9 @@
 
 Per link: MSE of q_d - q, and of q_d - q_hat where an observer exists (the thesis's (4.59) uses
 q_hat), total variation of tau (4.95) and the 2-norm of tau, all on the saved grid (the thesis's
-0..30 s at 1e-4 s by default: the 2-norm depends on it, NOTES item 9), beside the thesis's
+0..30 s at 1e-4 s by default: the 2-norm depends on it, reading 9), beside the thesis's
 table values (Tables 4.5.1, 4.8.2-4.8.4, 4.12.1-3, 5.5.1-3, 5.9.1-3, 5.13.1-3). Matching the
-thesis's numbers is not the aim (NOTES item 8): its MSEs of 1e-15..1e-22 are implausible.
+thesis's numbers is not the aim (reading 8): its MSEs of 1e-15..1e-22 are implausible.
 """
 
 from __future__ import annotations

@@ -115,7 +115,7 @@ def expected_seconds(items, quick: bool) -> float:
 
 
 def _signature(item, mode):
-    from .. import __version__
+    from .._version import __version__
 
     return dict(item=item.id, mode=mode.name, jaxctrl_version=__version__)
 
@@ -170,7 +170,7 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
 
 
 def format_report(items, results, report, mode, claims_md) -> str:
-    from .. import __version__
+    from .._version import __version__
 
     lines = ["# The thesis re-run by jaxctrl", "",
              f"`{report['command']}` (jaxctrl {__version__}, {mode.describe()}); "

@@ -19,7 +19,7 @@ value, then ISE, then IATE; GA and PSO reach a cost <= Nelder-Mead's; PID <= PD;
 the BSMC cost grows with the disturbance level. Gains are shared by all joints (one value per
 gain) to keep the search small; budgets are a fraction of the thesis's. Absolute J values are
 not comparable (the thesis's horizons, references and single-link torque scale are not given,
-NOTES.md items 10-12); the orderings are.
+readings 10-12, docs/thesis-readings.md); the orderings are.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@
 
 r1, r2 ~ U[0, 1] drawn per particle and per dimension; P_i the particle's best, P_g the
 swarm's. Defaults are Clerc and Kennedy's constriction (chi = 0.7298, c1 = c2 = 2.05, w = 1;
-the thesis gives no constants, NOTES.md). Velocities are clamped to `v_max` times the box
+the thesis gives no constants). Velocities are clamped to `v_max` times the box
 width per dimension. Bounds: a particle that leaves the box is put back on the wall it crossed
 and that velocity component is zeroed ("absorbing" walls); `boundary="reflect"` mirrors it back
 instead and reverses the component. The first particle starts at the current gains, the rest
