@@ -26,7 +26,6 @@ import numpy as np
 
 import jaxctrl
 from jaxctrl import metrics
-from jaxctrl.simulate import _closed_loop, _sample
 
 from _common import machine, write_results  # benchmarks/ is the script's folder
 
@@ -63,36 +62,17 @@ def fixed_step(controller, t1, substeps):
 
 
 def adaptive(controller, t1, name, rtol):
-    """The closed loop through `diffrax.diffeqsolve` (PID step-size control), saved on the grid."""
+    """`jaxctrl.simulate` with a diffrax solver object and PID step-size control, saved on
+    the grid."""
     scn = jaxctrl.scenarios.make("otdirm_ch4", t1=t1, dt=GRID_DT)
     ctrl = jaxctrl.controllers.make(controller, scn.plant)
-    args = (scn, ctrl)
-    y0 = (scn.plant.initial_state(scn.q0, scn.qd0), ctrl.init(scn))
-    ts = jax.numpy.arange(scn.n_steps + 1) * GRID_DT
-
-    def solve():
-        sol = diffrax.diffeqsolve(
-            diffrax.ODETerm(_closed_loop), SOLVERS[name](), 0.0, t1, GRID_DT, y0, args=args,
-            saveat=diffrax.SaveAt(ts=ts),
-            stepsize_controller=diffrax.PIDController(rtol=rtol, atol=rtol * 1e-3),
-            max_steps=10_000_000, throw=False)
-        signals = jax.vmap(lambda t, y: _sample(t, y, args))(ts, sol.ys)
-        return signals, sol.stats, sol.result == diffrax.RESULTS.successful
-
-    (signals, stats, ok), compile_s, run_s = _timed(solve)
-    traj = _Signals(ts, signals)
-    steps, rejected = int(stats["num_steps"]), int(stats["num_rejected_steps"])
+    stepsize = diffrax.PIDController(rtol=rtol, atol=rtol * 1e-3)
+    traj, compile_s, run_s = _timed(lambda: jaxctrl.simulate(
+        scn, ctrl, solver=SOLVERS[name](), stepsize_controller=stepsize, max_steps=10_000_000))
+    steps, rejected = int(traj.stats["num_steps"]), int(traj.stats["num_rejected_steps"])
     return dict(_measures(traj), steps=steps, rejected=rejected,
                 evaluations=STAGES[name] * (steps + rejected), compile_s=compile_s,
-                run_s=run_s, status=0 if bool(ok) else 1)
-
-
-class _Signals:
-    """What `_measures` reads of a trajectory, from sampled signals."""
-
-    def __init__(self, ts, signals):
-        self.ts, self.tau = ts, signals["tau"]
-        self.error = signals["q_ref"] - signals["q"]
+                run_s=run_s, status=int(traj.status))
 
 
 def main():

@@ -3,7 +3,7 @@
 For every registered controller: a vmapped batch of rollouts (default 256 and 1024) with gains
 spread +-20 % around the defaults, RK4 at the scenario's dt for the same number of steps for
 every controller (`--steps`, default 1000), ISTE per rollout, written as a user would
-(`jax.jit(jax.vmap(cost))` with `jaxctrl.compiler_options()`). Reported per controller and
+(`jax.jit(jax.vmap(cost))` of `simulate(..., batched=True)`, compiled with `jaxctrl.compiler_options()`). Reported per controller and
 batch size: particle-steps/s and its ratio to the 2-DOF arm under SMCB (`two_link_ch3`) in
 the same run, compile time apart from run time (best of `--repeats`), and one unbatched
 rollout's time per step (what `jaxctrl compare` runs); with `--gradient on`, the time to
@@ -75,10 +75,10 @@ def _gain_batch(name, scn, batch, rng):
     return gain_names, values
 
 
-def _cost_fn(name, scn, gain_names, fast_paths):
+def _cost_fn(name, scn, gain_names, fast_paths, batched=False):
     def cost(values):
         ctrl = jaxctrl.controllers.make(name, scn.plant, **dict(zip(gain_names, values)))
-        traj = jaxctrl.simulate(scn, ctrl, save_every=10, fast_paths=fast_paths)
+        traj = jaxctrl.simulate(scn, ctrl, save_every=10, fast_paths=fast_paths, batched=batched)
         return jnp.where(traj.ok, jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error)), jnp.inf)
     return cost
 
@@ -95,11 +95,10 @@ def _best_time(fn, arg, repeats):
 def measure(name, batch, args, fast_paths):
     scn = _case(name, args.steps)
     gain_names, values = _gain_batch(name, scn, batch, np.random.default_rng(0))
-    cost = _cost_fn(name, scn, gain_names, fast_paths)
+    cost = _cost_fn(name, scn, gain_names, fast_paths, batched=True)
     options = jaxctrl.compiler_options(fast_paths=fast_paths)
-    batched = jax.jit(jax.vmap(cost), compiler_options=options)
     start = time.perf_counter()
-    compiled = batched.lower(values).compile()
+    compiled = jax.jit(jax.vmap(cost)).lower(values).compile(options)
     compile_s = time.perf_counter() - start
     run_s = _best_time(compiled, values, args.repeats)
     costs = np.asarray(compiled(values))
@@ -114,9 +113,8 @@ def measure_single(name, args, fast_paths):
     scn = _case(name, args.steps)
     gain_names, values = _gain_batch(name, scn, 1, np.random.default_rng(0))
     one = [v[0] for v in values]
-    cost = jax.jit(_cost_fn(name, scn, gain_names, fast_paths),
-                   compiler_options=jaxctrl.compiler_options(fast_paths=fast_paths))
-    compiled = cost.lower(one).compile()
+    cost = jax.jit(_cost_fn(name, scn, gain_names, fast_paths))
+    compiled = cost.lower(one).compile(jaxctrl.compiler_options(fast_paths=fast_paths))
     run_s = _best_time(compiled, one, args.repeats)
     return dict(single_rollout_s=run_s, single_us_per_step=run_s / scn.n_steps * 1e6)
 
@@ -126,10 +124,9 @@ def measure_gradient(name, args, fast_paths):
     scn = _case(name, args.steps)
     gain_names, values = _gain_batch(name, scn, 1, np.random.default_rng(0))
     one = [v[0] for v in values]
-    grad = jax.jit(jax.grad(_cost_fn(name, scn, gain_names, fast_paths)),
-                   compiler_options=jaxctrl.compiler_options(fast_paths=fast_paths))
+    grad = jax.jit(jax.grad(_cost_fn(name, scn, gain_names, fast_paths)))
     start = time.perf_counter()
-    compiled = grad.lower(one).compile()
+    compiled = grad.lower(one).compile(jaxctrl.compiler_options(fast_paths=fast_paths))
     compile_s = time.perf_counter() - start
     finite = all(np.all(np.isfinite(np.asarray(g))) for g in compiled(one))
     return dict(grad_compile_s=compile_s, grad_run_s=_best_time(compiled, one, 1),

@@ -49,10 +49,10 @@ def scipy_cost(kp, ki, kd, t1, dt, save_every):
                           STEP, T_STEP)
 
 
-def jax_cost_fn(scenario, save_every):
+def jax_cost_fn(scenario, save_every, batched=True):
     def cost(kp, ki, kd):
         ctrl = jaxctrl.controllers.PID(model=scenario.plant, Kp=kp, Ki=ki, Kd=kd)
-        traj = jaxctrl.simulate(scenario, ctrl, save_every=save_every)
+        traj = jaxctrl.simulate(scenario, ctrl, save_every=save_every, batched=batched)
         return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
     return cost
 
@@ -98,9 +98,8 @@ def main():
     for n in sizes:
         kp = rng.uniform(300, 900, (n, 2)); ki = rng.uniform(100, 700, (n, 2)); kd = rng.uniform(50, 700, (n, 2))
         jkp, jki, jkd = (jnp.asarray(x) for x in (kp, ki, kd))
-        batched = jax.jit(jax.vmap(cost), compiler_options=jaxctrl.compiler_options())
         start = time.perf_counter()
-        compiled = batched.lower(jkp, jki, jkd).compile()
+        compiled = jax.jit(jax.vmap(cost)).lower(jkp, jki, jkd).compile(jaxctrl.compiler_options())
         compile_s = time.perf_counter() - start
         run_s, jax_costs = best_time(lambda: compiled(jkp, jki, jkd), args.repeats)
         np_s, np_costs = best_time(lambda: numpy_rk4_costs(kp, ki, kd, args.t1, args.dt, args.save_every),

@@ -124,3 +124,24 @@ def jit_with_options(fun, options=None):
         return executable(*args)
 
     return call
+
+
+def filter_compile(fun, args, options=None):
+    """`fun` compiled ahead of time for `args` (arrays traced, the rest static, as
+    `equinox.filter_jit`) with the XLA `options`; returns a function of arguments of the
+    same structure, shapes and static parts."""
+    dynamic, static = eqx.partition(args, eqx.is_array)
+    static_leaves, static_def = jax.tree_util.tree_flatten(static)
+    spec = _Static(static, ())
+
+    def traced(dyn, static_spec):
+        return fun(*eqx.combine(dyn, static_spec.tree()))
+
+    executable = jax.jit(traced, static_argnums=1).lower(dynamic, spec).compile(
+        dict(options) if options else None)
+
+    def call(*call_args):
+        dyn, _ = eqx.partition(call_args, eqx.is_array)
+        return executable(dyn)
+
+    return call

@@ -66,7 +66,8 @@ class Trajectory(eqx.Module):
     ts (T,); q, qd, q_ref, qd_ref, tau (control torque, disturbance excluded), tau_d (the
     disturbance) all (T, n); `outputs`: the controller's extra signals, each (T, ...);
     `controller_state`: its state pytree at the samples; `status`: 0 ok, 1 diverged
-    (non-finite, or |q|, |qd| beyond `divergence_bound`), 2 solver failure.
+    (non-finite, or |q|, |qd| beyond `divergence_bound`), 2 solver failure; `stats`: the
+    solver's accepted and rejected steps ("num_steps", "num_rejected_steps").
     """
 
     ts: Array
@@ -79,6 +80,8 @@ class Trajectory(eqx.Module):
     outputs: dict
     controller_state: object
     status: Array
+    # {"num_steps", "num_rejected_steps"}: the solver's accepted and rejected steps
+    stats: dict = eqx.field(default_factory=dict)
 
     @property
     def error(self) -> Array:
@@ -224,7 +227,8 @@ def _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options: _Options):
         adjoint=diffrax.ForwardMode() if options.autodiff == "forward" else diffrax.RecursiveCheckpointAdjoint(),
     )
     failed = sol.result != diffrax.RESULTS.successful
-    return sol.ys, failed
+    stats = {k: jnp.asarray(sol.stats[k], jnp.int32) for k in ("num_steps", "num_rejected_steps")}
+    return sol.ys, failed, stats
 
 
 @filter_jit  # equinox.filter_jit, a shared array passed once
@@ -268,8 +272,10 @@ def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
     if _scanned(options.solver, options.stepsize_controller, options.engine):
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
                            options.progress, jump)
+        stats = {"num_steps": jnp.asarray(scenario.n_steps, jnp.int32),
+                 "num_rejected_steps": jnp.asarray(0, jnp.int32)}
     else:
-        ys, failed = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options)
+        ys, failed, stats = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options)
     if layout is not None:
         ys = jax.vmap(layout.join)(ys)
     signals = jax.vmap(lambda t, y: _sample(t, y, args))(ts, ys)
@@ -280,7 +286,7 @@ def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
     return Trajectory(
         ts=ts, q=signals["q"], qd=signals["qd"], q_ref=signals["q_ref"], qd_ref=signals["qd_ref"],
         tau=signals["tau"], tau_d=signals["tau_d"], outputs=signals["outputs"],
-        controller_state=ys[1], status=status.astype(jnp.int32),
+        controller_state=ys[1], status=status.astype(jnp.int32), stats=stats,
     )
 
 

@@ -74,7 +74,10 @@ def _kernel_cases(n):
 
 def _kernels(A, x, W, sigma):
     s, c = kernels.sincos(x)
+    n = x.shape[0]
+    E = kernels.entries([[A[i, j] * c[j] for j in range(n)] for i in range(n)])  # kept as entries
     return (kernels.solve(A, x), kernels.matvec(A, x), kernels.rmatvec(W, sigma),
+            kernels.solve(E, x), kernels.matvec(E, s), kernels.as_array(E),
             kernels.vector([x[0] * 2, x[-1] - 1, s[0]]), kernels.matrix([[x[0], c[0]], [s[-1], x[-1]]]),
             kernels.sin(x), kernels.cos(x))
 
@@ -138,8 +141,8 @@ def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated
     other = jaxctrl.controllers.make("nnaobsmc", jaxctrl.plants.make("otdirm", m3=2.6))
     assert share_plant(other, scn.plant).model is not scn.plant
     calls = []
-    original = Otdirm.mass_matrix
-    monkeypatch.setattr(Otdirm, "mass_matrix", lambda self, q: calls.append(1) or original(self, q))
+    original = Otdirm.terms  # D, C qd, G, F in one evaluation
+    monkeypatch.setattr(Otdirm, "terms", lambda self, q, qd: calls.append(1) or original(self, q, qd))
 
     def count(controller):
         calls.clear()

@@ -39,13 +39,16 @@ def test_jvp_equals_reverse_mode_and_finite_differences(solver, engine):
     assert abs(float(fd)) > 1e-9  # the cost does depend on the gains
 
 
-def test_jacfwd_of_per_joint_gains_and_a_jvp_outside_jit_needs_no_option():
+def test_jacfwd_of_per_joint_gains_and_the_forward_option():
     kp = jnp.array([400.0, 300.0])
     jac = jax.jit(jax.jacfwd(lambda k: _cost(k, "rk4", "diffeqsolve", "forward")))(kp)
-    # traced straight through simulate, a jvp is seen and the forward loops chosen by themselves
-    # (with the default reverse-mode loops JAX would refuse: a custom_vjp cannot be jvp'd)
-    _, tangent = jax.jvp(lambda k: _cost(k, "rk4", "diffeqsolve", "reverse"), (kp,), (jnp.array([0.0, 1.0]),))
-    np.testing.assert_allclose(tangent, jac[1], rtol=1e-12)
+    # the unrolled stages of the scan engine go through jvp with the default option too
+    _, tangent = jax.jvp(lambda k: _cost(k, "rk4", "scan", "reverse"), (kp,), (jnp.array([0.0, 1.0]),))
+    np.testing.assert_allclose(tangent, jac[1], rtol=1e-9)
+    # diffrax's checkpointed loop does not, and the program never changes by itself under a
+    # transformation: the option is what selects the forward-mode loops
+    with pytest.raises(Exception, match="jvp"):
+        jax.jvp(lambda k: _cost(k, "rk4", "diffeqsolve", "reverse"), (kp,), (jnp.array([0.0, 1.0]),))
     value = jax.jit(lambda k: _cost(k, "rk4", "diffeqsolve", "forward"))
     h = 1e-2
     fd = (value(kp.at[0].add(h)) - value(kp.at[0].add(-h))) / (2 * h)

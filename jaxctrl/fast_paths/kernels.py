@@ -15,6 +15,8 @@ in forms that XLA fuses and vectorises:
 | `matvec(A, x)`      | n <= 4 columns: multiply-adds of entries                      | `A @ x`             |
 | `rmatvec(A, x)`     | `A^T x` as a multiply and a sum along A's own axis             | `A.T @ x`           |
 | `vector(entries)`   | entries to a vector by selects against one-hot masks           | `jnp.stack`         |
+| `entries(rows)`     | a small matrix kept as its entries (`Small`), which `solve`     | `jnp.stack`         |
+|                     | and `matvec` read one by one                                  |                     |
 | `matrix(rows)`      | rows of entries to a matrix, the same way                     | `jnp.stack`         |
 
 Under `vmap`, `jnp.stack` of per-row scalars is a stack along a new major axis and a
@@ -37,8 +39,10 @@ import contextlib
 import contextvars
 from typing import Optional
 
+import jax
 import jax.numpy as jnp
 import numpy as np
+from jax import lax
 
 from . import trig
 
@@ -94,6 +98,11 @@ def _small(name: str, size: int, limit: int) -> bool:
 
 def solve(A, b):
     """x with A x = b, A (n, n), b (n,); by the adjugate for n <= 3 with "small_linalg"."""
+    if isinstance(A, Small) and A.shape[0] > SOLVE_MAX:
+        A = A.array()
+    if isinstance(A, Small):
+        n = A.shape[0]
+        return vector(solve_entries([list(r) for r in A.entries], [b[i] for i in range(n)]))
     n = b.shape[0] if b.ndim == 1 else -1
     if not (A.ndim == 2 and A.shape == (n, n) and _small("small_linalg", n, SOLVE_MAX)):
         return jnp.linalg.solve(A, b)
@@ -120,17 +129,23 @@ def solve_entries(a, b):
 
 def matvec(A, x):
     """A @ x for A (m, n), x (n,); multiply-adds of entries for n <= 4 with "small_linalg"."""
+    if isinstance(A, Small):
+        return vector(_rows_times(A.entries, x))
     if not (A.ndim == 2 and x.ndim == 1 and _small("small_linalg", A.shape[1], MATVEC_MAX)
             and A.shape[0] <= MATVEC_MAX):
         return A @ x
     m, n = A.shape
-    rows = []
-    for i in range(m):
-        acc = A[i, 0] * x[0]
-        for j in range(1, n):
-            acc = acc + A[i, j] * x[j]
-        rows.append(acc)
-    return vector(rows)
+    return vector(_rows_times([[A[i, j] for j in range(n)] for i in range(m)], x))
+
+
+def _rows_times(rows, x):
+    out = []
+    for row in rows:
+        acc = row[0] * x[0]
+        for j in range(1, len(row)):
+            acc = acc + row[j] * x[j]
+        out.append(acc)
+    return out
 
 
 def rmatvec(A, x):
@@ -141,10 +156,65 @@ def rmatvec(A, x):
     return jnp.sum(A * x[:, None], axis=0)
 
 
+def _materialised(entries):
+    """The entries broadcast to one shape and (with "small_linalg") computed once each, as
+    their own contiguous arrays, before anything assembles or reads them: an
+    `optimization_barrier`, without which XLA fuses every entry's arithmetic into each
+    element of the assembled array and computes all of them for every element."""
+    entries = jnp.broadcast_arrays(*entries)
+    return list(lax.optimization_barrier(tuple(entries))) if _on("small_linalg") else entries
+
+
+@jax.tree_util.register_pytree_node_class
+class Small:
+    """A small matrix kept as its entries (rows of same-shaped arrays), for the kernels:
+    `solve` and `matvec` read the entries themselves, so under `vmap` each is one contiguous
+    array and nothing assembles the matrix. `array()` is the matrix; `entries(rows)` makes one
+    (with "small_linalg"; otherwise it returns the array)."""
+
+    def __init__(self, entries):
+        self.entries = tuple(tuple(row) for row in entries)
+
+    @property
+    def shape(self):
+        return (len(self.entries), len(self.entries[0])) + tuple(jnp.shape(self.entries[0][0]))
+
+    def __getitem__(self, index):
+        i, j = index
+        return self.entries[i][j]
+
+    def array(self):
+        return jnp.stack([jnp.stack(row) for row in self.entries])
+
+    def tree_flatten(self):
+        n = len(self.entries[0])
+        return [e for row in self.entries for e in row], n
+
+    @classmethod
+    def tree_unflatten(cls, n, leaves):
+        return cls([leaves[i:i + n] for i in range(0, len(leaves), n)])
+
+
+def entries(rows):
+    """A small matrix from rows of entries: a `Small` with "small_linalg" (read entry by
+    entry by `solve` and `matvec`), else the array."""
+    rows = [list(row) for row in rows]
+    if not _on("small_linalg") or len(rows) * len(rows[0]) > ASSEMBLE_MAX:
+        return jnp.stack([jnp.stack(row) for row in rows])
+    flat = _materialised([e for row in rows for e in row])
+    n = len(rows[0])
+    return Small([flat[i:i + n] for i in range(0, len(flat), n)])
+
+
+def as_array(A):
+    """A `Small`'s matrix, or `A` itself."""
+    return A.array() if isinstance(A, Small) else A
+
+
 def _assemble(entries, shape):
     """Same-shaped entries (row-major, `shape` of them) as one array of shape `shape`
     followed by the entries' shape, by selects against one-hot masks."""
-    entries = jnp.broadcast_arrays(*entries)
+    entries = _materialised(entries)
     extra = entries[0].ndim
     index = np.arange(len(entries)).reshape(shape).reshape(shape + (1,) * extra)
     out = jnp.broadcast_to(jnp.expand_dims(entries[0], tuple(range(len(shape)))),

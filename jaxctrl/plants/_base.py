@@ -96,6 +96,13 @@ class AbstractManipulator(AbstractPlant):
         rhs = tau - self.coriolis_torque(q, qd) - self.gravity(q) - self.friction(qd)
         return kernels.solve(self.mass_matrix(q), rhs)
 
+    def terms(self, q: Vector, qd: Vector):
+        """(D(q), C(q, qd) qd, G(q), F(qd)) in one evaluation. The closed-form arms override it
+        to share their sin/cos between the terms and to give D as `kernels.entries` (what the
+        kernels read entry by entry); D may then be a `kernels.Small` (`kernels.as_array`)."""
+        return (self.mass_matrix(q), self.coriolis_torque(q, qd), self.gravity(q),
+                self.friction(qd))
+
     def at_state(self, q: Vector, qd: Vector) -> "AtState":
         """This arm with D(q), C(q, qd) qd, G(q), F(qd) evaluated once at (q, qd)."""
         return AtState(self, q, qd)
@@ -127,17 +134,14 @@ class AtState(AbstractManipulator):
     arm: AbstractManipulator
     q: Vector
     qd: Vector
-    D: Matrix
+    D: object  # a Matrix, or its entries (`kernels.Small`)
     Cqd: Vector
     G: Vector
     F: Vector
 
     def __init__(self, arm, q, qd):
         self.arm, self.q, self.qd = arm, q, qd
-        self.D = arm.mass_matrix(q)
-        self.Cqd = arm.coriolis_torque(q, qd)
-        self.G = arm.gravity(q)
-        self.F = arm.friction(qd)
+        self.D, self.Cqd, self.G, self.F = arm.terms(q, qd)
 
     @property
     def n_dof(self):  # type: ignore[override]
@@ -152,7 +156,17 @@ class AtState(AbstractManipulator):
         return q is self.q and (qd is None or qd is self.qd)
 
     def mass_matrix(self, q):
-        return self.D if self._here(q) else self.arm.mass_matrix(q)
+        return kernels.as_array(self.D) if self._here(q) else self.arm.mass_matrix(q)
+
+    def forward_dynamics(self, q, qd, tau):
+        if not self._here(q, qd):
+            return self.arm.forward_dynamics(q, qd, tau)
+        return kernels.solve(self.D, tau - self.Cqd - self.G - self.F)
+
+    def terms(self, q, qd):
+        if self._here(q, qd):
+            return self.D, self.Cqd, self.G, self.F
+        return self.arm.terms(q, qd)
 
     def coriolis(self, q, qd):
         return self.arm.coriolis(q, qd)

@@ -75,37 +75,50 @@ class Otdirm(_OtdirmParameters):
         a = 0.5 * self.L2
         return a, self.L1 + a * c2, self.L1 + self.L2 * c2
 
-    def _beta_gamma(self, q):
-        s2, c2 = kernels.sin(q[1]), kernels.cos(q[1])
+    def _beta_gamma(self, s2, c2):
         a, r2, r3 = self._radii(c2)
         return s2 * (self.m2 * a * r2 + self.m3 * self.L2 * r3), self.m3 * self.L2 * s2
 
-    def mass_matrix(self, q):
-        c2 = kernels.cos(q[1])
+    def _mass_rows(self, c2):
         a, r2, r3 = self._radii(c2)
         d11 = self.m1 * self.L1**2 / 3 + self.m2 * r2**2 + self.m3 * r3**2
         d22 = (self.m2 * a**2 + self.m3 * self.L2**2) * jnp.ones_like(c2)
         d23 = self.m3 * self.L2 * c2
         d33 = self.m3 * jnp.ones_like(c2)
         zero = jnp.zeros_like(c2)
-        return kernels.matrix([[d11, zero, zero], [zero, d22, d23], [zero, d23, d33]])
+        return [[d11, zero, zero], [zero, d22, d23], [zero, d23, d33]]
+
+    def _coriolis_torque_entries(self, s2, c2, qd):
+        beta, gamma = self._beta_gamma(s2, c2)
+        return [-2 * beta * qd[0] * qd[1], beta * qd[0] ** 2, -gamma * qd[1] ** 2]
+
+    def _gravity_entries(self, c2):
+        a = 0.5 * self.L2
+        return [jnp.zeros_like(c2), self.g * c2 * (self.m2 * a + self.m3 * self.L2),
+                self.g * self.m3 * jnp.ones_like(c2)]
+
+    def mass_matrix(self, q):
+        return kernels.matrix(self._mass_rows(kernels.cos(q[1])))
 
     def coriolis(self, q, qd):
-        beta, gamma = self._beta_gamma(q)
+        beta, gamma = self._beta_gamma(*kernels.sincos(q[1]))
         zero = jnp.zeros_like(beta)
         return kernels.matrix([[-beta * qd[1], -beta * qd[0], zero],
                                [beta * qd[0], zero, zero],
                                [zero, -gamma * qd[1], zero]])
 
     def coriolis_torque(self, q, qd):
-        beta, gamma = self._beta_gamma(q)
-        return kernels.vector([-2 * beta * qd[0] * qd[1], beta * qd[0] ** 2, -gamma * qd[1] ** 2])
+        return kernels.vector(self._coriolis_torque_entries(*kernels.sincos(q[1]), qd))
 
     def gravity(self, q):
-        c2 = kernels.cos(q[1])
-        a = 0.5 * self.L2
-        return kernels.vector([jnp.zeros_like(c2), self.g * c2 * (self.m2 * a + self.m3 * self.L2),
-                          self.g * self.m3 * jnp.ones_like(c2)])
+        return kernels.vector(self._gravity_entries(kernels.cos(q[1])))
+
+    def terms(self, q, qd):
+        """D, C qd, G, F with one sin/cos reduction (everything depends on q2 only)."""
+        s2, c2 = kernels.sincos(q[1])
+        return (kernels.entries(self._mass_rows(c2)),
+                kernels.vector(self._coriolis_torque_entries(s2, c2, qd)),
+                kernels.vector(self._gravity_entries(c2)), self.friction(qd))
 
     def potential_energy(self, q):
         s2 = kernels.sin(q[1])

@@ -89,7 +89,8 @@ class PlanarChain(_PlanarChainParameters):
         for a in range(n):
             for b in range(a + 1, n):
                 angle = sum((q[j] for j in range(a + 1, b + 1)), jnp.zeros_like(q[0]))
-                out[a, b] = (kernels.cos(angle), kernels.sin(angle))
+                s, c = kernels.sincos(angle)
+                out[a, b] = (c, s)
         return out
 
     def _absolute(self, q):
@@ -102,27 +103,27 @@ class PlanarChain(_PlanarChainParameters):
     def _mu(self, kappa, a, b):
         return self.lengths[min(a, b)] * kappa[max(a, b)]
 
-    def _to_joints(self, rows):
+    def _to_joints(self, rows, make=kernels.matrix):
         """S^T X S for a nested list X (n x n): suffix sums over both indices."""
         n = self.n_dof
-        return kernels.matrix([[sum(rows[a][b] for a in range(j, n) for b in range(k, n))
-                                for k in range(n)] for j in range(n)])
+        return make([[sum(rows[a][b] for a in range(j, n) for b in range(k, n))
+                      for k in range(n)] for j in range(n)])
 
-    def mass_matrix(self, q):
+    def mass_matrix(self, q, rel=None, make=kernels.matrix):
         n = self.n_dof
         kappa, diagonal = self._link_constants()
-        rel = self._relative(q)
+        rel = self._relative(q) if rel is None else rel
         one = jnp.ones_like(q[0])
         rows = [[diagonal[a] * one if a == b else
                  self._mu(kappa, a, b) * rel[min(a, b), max(a, b)][0] for b in range(n)]
                 for a in range(n)]
-        return self._to_joints(rows)
+        return self._to_joints(rows, make)
 
-    def _n_matrix(self, q):
+    def _n_matrix(self, q, rel=None):
         """N_ab = mu_ab sin(theta_a - theta_b) as a nested list (None on the diagonal)."""
         n = self.n_dof
         kappa, _ = self._link_constants()
-        rel = self._relative(q)
+        rel = self._relative(q) if rel is None else rel
         # sin(theta_a - theta_b) = -sin(theta_b - theta_a)
         return [[None if a == b else
                  (-1.0 if a < b else 1.0) * self._mu(kappa, a, b) * rel[min(a, b), max(a, b)][1]
@@ -136,9 +137,9 @@ class PlanarChain(_PlanarChainParameters):
         rows = [[zero if a == b else N[a][b] * w[b] for b in range(n)] for a in range(n)]
         return self._to_joints(rows)
 
-    def coriolis_torque(self, q, qd):
+    def coriolis_torque(self, q, qd, rel=None):
         n = self.n_dof
-        N = self._n_matrix(q)
+        N = self._n_matrix(q, rel)
         w = self._absolute(qd)
         h = [sum((N[a][b] * w[b] ** 2 for b in range(n) if b != a), jnp.zeros_like(q[0]))
              for a in range(n)]
@@ -150,6 +151,12 @@ class PlanarChain(_PlanarChainParameters):
         theta = self._absolute(q)
         g_theta = [self.g * kappa[a] * kernels.cos(theta[a]) for a in range(n)]
         return kernels.vector([sum(g_theta[a] for a in range(j, n)) for j in range(n)])
+
+    def terms(self, q, qd):
+        """D, C qd, G, F with one sin/cos reduction per relative angle, D as entries."""
+        rel = self._relative(q)
+        return (self.mass_matrix(q, rel, make=kernels.entries), self.coriolis_torque(q, qd, rel),
+                self.gravity(q), self.friction(qd))
 
     def potential_energy(self, q):
         kappa, _ = self._link_constants()

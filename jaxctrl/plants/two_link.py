@@ -47,25 +47,45 @@ class TwoLink(AbstractManipulator):
         for name in ("m1", "m2", "L1", "L2"):
             check_positive("two_link", name, getattr(self, name))
 
-    def mass_matrix(self, q):
+    def _mass_rows(self, c2):
         m1, m2, L1, L2 = self.m1, self.m2, self.L1, self.L2
-        c2 = kernels.cos(q[1])
         d11 = (m1 / 3 + m2) * L1**2 + m2 * L2**2 / 3 + m2 * L1 * L2 * c2
         d12 = m2 * (L2**2 / 3 + 0.5 * L1 * L2 * c2)
         d22 = m2 * L2**2 / 3 * jnp.ones_like(c2)
-        return kernels.matrix([[d11, d12], [d12, d22]])
+        return [[d11, d12], [d12, d22]]
+
+    def _coriolis_factor(self, s2):
+        return 0.5 * self.m2 * self.L1 * self.L2 * s2
+
+    def _gravity_entries(self, c1, c12):
+        m1, m2, L1, L2, g = self.m1, self.m2, self.L1, self.L2, self.g
+        g2 = 0.5 * m2 * L2 * c12 * g
+        return [((0.5 * m1 + m2) * L1 * c1) * g + g2, g2]
+
+    def mass_matrix(self, q):
+        return kernels.matrix(self._mass_rows(kernels.cos(q[1])))
 
     def coriolis(self, q, qd):
-        h = 0.5 * self.m2 * self.L1 * self.L2 * kernels.sin(q[1])
+        h = self._coriolis_factor(kernels.sin(q[1]))
         zero = jnp.zeros_like(h)
         return kernels.matrix([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], zero]])
 
+    def coriolis_torque(self, q, qd):
+        h = self._coriolis_factor(kernels.sin(q[1]))
+        return kernels.vector([-h * qd[1] * (2 * qd[0] + qd[1]), h * qd[0] ** 2])
+
     def gravity(self, q):
-        m1, m2, L1, L2, g = self.m1, self.m2, self.L1, self.L2, self.g
-        c1, c12 = kernels.cos(q[0]), kernels.cos(q[0] + q[1])
-        g1 = ((0.5 * m1 + m2) * L1 * c1 + 0.5 * m2 * L2 * c12) * g
-        g2 = 0.5 * m2 * L2 * c12 * g
-        return kernels.vector([g1, g2])
+        return kernels.vector(self._gravity_entries(kernels.cos(q[0]), kernels.cos(q[0] + q[1])))
+
+    def terms(self, q, qd):
+        """D, C qd, G, F with one sin/cos reduction per angle (q2, q1, q1 + q2)."""
+        s2, c2 = kernels.sincos(q[1])
+        _, c1 = kernels.sincos(q[0])
+        _, c12 = kernels.sincos(q[0] + q[1])
+        h = self._coriolis_factor(s2)
+        coriolis = kernels.vector([-h * qd[1] * (2 * qd[0] + qd[1]), h * qd[0] ** 2])
+        return (kernels.entries(self._mass_rows(c2)), coriolis,
+                kernels.vector(self._gravity_entries(c1, c12)), self.friction(qd))
 
     def potential_energy(self, q):
         m1, m2, L1, L2, g = self.m1, self.m2, self.L1, self.L2, self.g

@@ -26,12 +26,13 @@ import numpy as np
 from jax import lax
 
 from .._cache import BoundedCache
-from .._compile import filter_jit
+from .._compile import filter_compile, filter_jit
+from ..fast_paths import compiler_options
 from ..fast_paths.xla_options import setup_options
 from .. import distributed as _distributed
 from . import checkpoint as _checkpoint
 from ._base import AbstractTuner, Box
-from .batch import _compile, _evaluate, _value_key, auto_mode, fast_paths_of
+from .batch import _evaluate, _value_key, auto_mode, fast_paths_of
 from .objective import FunctionObjective, Objective
 
 @dataclasses.dataclass
@@ -148,7 +149,8 @@ def _compiled_chunk(objective, args, length, n_devices, report, replicated=None)
                       replicated)
 
     t0 = time.perf_counter()
-    compiled = _compile(eqx.filter_jit(chunk).lower(*args), objective)
+    compiled = filter_compile(chunk, args, compiler_options(getattr(objective, "dtype", None),
+                                                            fast_paths_of(objective)))
     _COMPILED.put(signature, (compiled, channel))
     return compiled, channel, time.perf_counter() - t0
 
