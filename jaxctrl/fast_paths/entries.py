@@ -5,9 +5,10 @@ rebuilds them from per-joint values, and XLA's CPU backend turns the rebuild int
 concatenate along the minor axis, whose fused loop branches per element and does not
 vectorise; whatever computes the entries is fused into that loop and, for each output
 column, evaluated again. Carried instead as one (N,) array per entry, the state never needs
-a concatenate: with the rewriter's `Parts`, a vector field that reads `q[1]` gets the entry
-itself and its outputs are split back into the entries it was built from, so every fused loop
-of the step runs over contiguous rows.
+a concatenate. Carried as entries, the step's arithmetic on the state runs over contiguous
+rows, and the vector field sees vectors assembled by `kernels.vector` (selects, which XLA
+folds away where an entry is read back). Off by default (`FastPaths(entry_state=True)`): with
+the kernels' assembly it measured no faster on the shipped arms (benchmarks/README.md).
 
 `EntryLayout.of(tree)` describes a state pytree; `split` and `join` convert between it and its
 entries (leaves with more than `max_entries` entries stay whole).

@@ -214,7 +214,7 @@ def as_array(A):
 def _assemble(entries, shape):
     """Same-shaped entries (row-major, `shape` of them) as one array of shape `shape`
     followed by the entries' shape, by selects against one-hot masks."""
-    entries = _materialised(entries)
+    entries = jnp.broadcast_arrays(*entries)
     extra = entries[0].ndim
     index = np.arange(len(entries)).reshape(shape).reshape(shape + (1,) * extra)
     out = jnp.broadcast_to(jnp.expand_dims(entries[0], tuple(range(len(shape)))),

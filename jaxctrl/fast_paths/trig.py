@@ -14,8 +14,8 @@ float32 split of pi/2 and stay within a few ulp. Beyond ~1e6 rad the reduction l
 (the values stay in [-1, 1]); such angles only occur in rollouts that diverged anyway.
 Derivatives are exact (custom JVP: sin' = cos, cos' = -sin), to any order.
 
-Domain code never calls this module: the rewriter (`jaxctrl.fast_paths.rewriter`) puts `sincos`
-in place of the `sin`/`cos` primitives of a traced vector field, one `sincos` per argument.
+Plants call it through `jaxctrl.fast_paths.kernels` (`kernels.sincos`), which selects it for
+batched rollouts with the "trig" fast path and falls back to `jnp.sin` / `jnp.cos` otherwise.
 """
 
 from __future__ import annotations
