@@ -62,8 +62,8 @@ class Digital(AbstractController):
         return tau if lim is None else jnp.clip(tau, -lim, lim)
 
     def _tick(self, t, measurement, reference, ctrl_state):
-        tau = self._limit(self.controller(t, measurement, reference, ctrl_state))
-        d = self.controller.state_derivative(t, measurement, reference, ctrl_state)
+        tau, d = self.controller.torque_and_derivative(t, measurement, reference, ctrl_state)
+        tau = self._limit(tau)
         ctrl_state = jax.tree_util.tree_map(lambda c, dc: c + self.period * dc, ctrl_state, d)
         return tau, ctrl_state
 

@@ -139,8 +139,7 @@ def _closed_loop(t, y, args):
     plant = _evaluated(scenario, m)
     ref = scenario.reference(t)
     with _controller_context(plant):
-        tau = controller(t, m, ref, ctrl_state)
-        d_ctrl = controller.state_derivative(t, m, ref, ctrl_state)
+        tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
     tau_d = scenario.disturbance(t, plant.n_dof)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
     return d_plant, d_ctrl

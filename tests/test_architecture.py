@@ -178,3 +178,12 @@ def test_declared_dependencies_are_imported(unused):
     imported = any(re.search(rf"^\s*(import|from) {unused}\b", p.read_text(), re.M)
                    for p in _sources())
     assert declared == imported, f"{unused}: declared {declared}, imported {imported}"
+
+
+def test_the_lower_bounds_are_the_versions_the_floor_run_pins():
+    root = PACKAGE.parent
+    pyproject = (root / "pyproject.toml").read_text()
+    dependencies = pyproject.split("dependencies = [", 1)[1].split("]", 1)[0]
+    bounds = dict(re.findall(r'"([A-Za-z0-9_\-]+)>=([0-9.]+)"', dependencies))
+    pins = dict(re.findall(r"^([A-Za-z0-9_\-]+)==([0-9.]+)$", (root / ".ci" / "floor.txt").read_text(), re.M))
+    assert bounds and bounds == pins

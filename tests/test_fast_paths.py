@@ -268,3 +268,14 @@ def test_a_vmapped_rollout_carried_entry_by_entry_equals_the_whole_arrays():
     for a, b in zip(entries, whole):
         assert a.shape == b.shape
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+
+
+def test_an_option_this_xla_refuses_is_left_out_with_a_warning(monkeypatch):
+    from jaxctrl.fast_paths import xla_options
+
+    monkeypatch.delenv(fast_paths.ENV_VAR, raising=False)
+    monkeypatch.setattr(xla_options, "_supported", lambda name, value: name != "xla_cpu_prefer_vector_width")
+    xla_options._warn_unsupported.cache_clear()
+    with pytest.warns(RuntimeWarning, match="xla_cpu_prefer_vector_width"):
+        options = jaxctrl.compiler_options()
+    assert options == {"xla_cpu_use_fusion_emitters": False}

@@ -3,6 +3,7 @@
     init(scenario)                                  -> state      (a pytree; `no_state` for none)
     __call__(t, measurement, reference, state)      -> tau        (control torque, (n,))
     state_derivative(t, measurement, reference, state) -> d state / dt
+    torque_and_derivative(t, measurement, reference, state) -> (tau, d state / dt)
     outputs(t, measurement, reference, state)       -> dict of extra signals for the Trajectory
 
 Integral terms, adaptation laws and observer states are ODE states integrated together with
@@ -45,6 +46,13 @@ class AbstractController(eqx.Module):
     @abc.abstractmethod
     def state_derivative(self, t, measurement: Measurement, reference, state):
         """Time derivative of the controller state (same structure as `init`'s)."""
+
+    def torque_and_derivative(self, t, measurement: Measurement, reference, state):
+        """(tau, d state / dt) in one evaluation: what the closed loop calls at every stage.
+        The default calls both methods; a law whose torque and state derivative share work
+        (a surface, a network's activations, an observer's estimate) computes it once."""
+        return (self(t, measurement, reference, state),
+                self.state_derivative(t, measurement, reference, state))
 
     def outputs(self, t, measurement: Measurement, reference, state) -> dict:
         """Extra signals recorded in the Trajectory (sliding variables, estimates, ...)."""

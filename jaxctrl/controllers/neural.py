@@ -86,8 +86,8 @@ class NeuralSlidingModeController(AbstractController):
         sigma = self.network(network_input(reference, measurement.q, velocity))
         return e, terms, s, sigma, weights
 
-    def _torques(self, measurement, reference, state):
-        e, terms, s, sigma, weights = self._signals(measurement, reference, state)
+    def _torques(self, measurement, reference, state, signals=None):
+        e, terms, s, sigma, weights = signals or self._signals(measurement, reference, state)
         D, h = model_terms(self.model, measurement.q, measurement.qd)
         tau_c = self.reaching_sign * (self.k1 * s + kernels.matvec(D, self.K_w * switch(self.switching, s / self.phi)))
         tau_nn = kernels.rmatvec(weights, sigma)
@@ -99,11 +99,16 @@ class NeuralSlidingModeController(AbstractController):
     def __call__(self, t, measurement, reference, state):
         return self._torques(measurement, reference, state)[0]
 
-    def state_derivative(self, t, measurement, reference, state):
-        e, terms, s, sigma, weights = self._signals(measurement, reference, state)
+    def state_derivative(self, t, measurement, reference, state, signals=None):
+        e, terms, s, sigma, weights = signals or self._signals(measurement, reference, state)
         z_dot = e if self.surface.uses_integral else jnp.zeros_like(e)
         w_dot = sigma[:, None] * (self.B * s)[None, :] if self.adapt else jnp.zeros_like(weights)
         return (z_dot, w_dot)
+
+    def torque_and_derivative(self, t, measurement, reference, state):
+        signals = self._signals(measurement, reference, state)  # surface and sigma(X) once
+        return (self._torques(measurement, reference, state, signals)[0],
+                self.state_derivative(t, measurement, reference, state, signals))
 
     def outputs(self, t, measurement, reference, state):
         tau, tau_c, tau_nn, s = self._torques(measurement, reference, state)

@@ -124,11 +124,15 @@ class Observed(AbstractController):
         return self.controller(t, estimate, reference, ctrl_state)
 
     def state_derivative(self, t, measurement, reference, state):
+        return self.torque_and_derivative(t, measurement, reference, state)[1]
+
+    def torque_and_derivative(self, t, measurement, reference, state):
+        """The estimate once, the law's torque and state derivative at it in one evaluation,
+        the observer driven by that torque."""
         obs_state, ctrl_state = state
         estimate = self.observer.estimate(measurement.q, obs_state)
-        tau = self.controller(t, estimate, reference, ctrl_state)
-        return (self.observer.derivative(measurement, tau, obs_state),
-                self.controller.state_derivative(t, estimate, reference, ctrl_state))
+        tau, d_ctrl = self.controller.torque_and_derivative(t, estimate, reference, ctrl_state)
+        return tau, (self.observer.derivative(measurement, tau, obs_state), d_ctrl)
 
     def outputs(self, t, measurement, reference, state):
         obs_state, ctrl_state = state

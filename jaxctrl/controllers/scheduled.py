@@ -114,6 +114,9 @@ class Scheduled(AbstractController):
     def state_derivative(self, t, measurement, reference, state):
         return self.scheduled_base().state_derivative(t, measurement, reference, state)
 
+    def torque_and_derivative(self, t, measurement, reference, state):
+        return self.scheduled_base().torque_and_derivative(t, measurement, reference, state)
+
     def outputs(self, t, measurement, reference, state) -> dict:
         out = dict(self.scheduled_base().outputs(t, measurement, reference, state))
         out["scheduled_gains"] = self.scheduled_gains()

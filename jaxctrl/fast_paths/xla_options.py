@@ -12,13 +12,14 @@ compile time is what a user waits for.
 
 They change how XLA generates code, not the arithmetic: results agree with the default
 compilation to rounding (a chattering sliding-mode rollout amplifies rounding differences, as
-it does between any two compilations). On other backends no options are passed; options this
-XLA does not know are dropped.
+it does between any two compilations). On other backends no options are passed; an option this
+XLA does not know is left out with a `RuntimeWarning` (once per option).
 """
 
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Optional
 
 import jax
@@ -43,7 +44,17 @@ def _wanted(options: dict, fast_paths) -> Optional[dict]:
 
     if not resolve(fast_paths).xla_options or jax.default_backend() != "cpu":
         return None
-    return {k: v for k, v in options.items() if _supported(k, v)} or None
+    kept = {k: v for k, v in options.items() if _supported(k, v)}
+    for name in sorted(set(options) - set(kept)):
+        _warn_unsupported(name)
+    return kept or None
+
+
+@functools.lru_cache(maxsize=None)
+def _warn_unsupported(name: str) -> None:
+    warnings.warn(f"jaxctrl.compiler_options: this XLA does not accept the option {name!r}; "
+                  "compiling without it (the numbers are the same, the speed may not be)",
+                  RuntimeWarning, stacklevel=3)
 
 
 def compiler_options(dtype=None, fast_paths="auto") -> Optional[dict]:
