@@ -11,6 +11,7 @@ on:
 |                        | polynomials that XLA vectorises (batched rollouts only)           | `trig.py`         |
 | `small_linalg`         | `kernels.solve` of n <= 3 by the adjugate, `kernels.matvec` as     | `kernels.py`      |
 |                        | multiply-adds of entries, `kernels.rmatvec` as a multiply and sum |                   |
+| `select_assembly`      | `kernels.vector`/`matrix` by selects, not stacks (batched only)    | `kernels.py`      |
 | `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
 | `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
@@ -19,7 +20,7 @@ on:
 | `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
 | `xla_options`          | XLA CPU compiler options for the batch evaluations of `tune`       | `xla_options.py`  |
 
-"trig" and "entry_state" pay only when a rollout is one of a vmapped batch, which the caller
+"trig", "select_assembly" and "entry_state" pay only when a rollout is one of a vmapped batch, which the caller
 says: `simulate(..., batched=True)`; `tune.evaluate`, `tune.run` and `tune.gradients` do.
 Each path gives the plain code's numbers to rounding (tested); what each one gained is in the
 repository's `benchmarks/README.md`. A plant written in plain `jnp` works the same, without
@@ -58,6 +59,7 @@ class FastPaths:
 
     trig: bool = True
     small_linalg: bool = True
+    select_assembly: bool = True
     entry_state: bool = False  # measured slower than the whole arrays since the kernels assemble by selects
     unrolled_stages: bool = True
     tie_last_stage: bool = True
@@ -67,7 +69,7 @@ class FastPaths:
     xla_options: bool = True
 
     def __post_init__(self):
-        for name in ("trig", "small_linalg", "entry_state", "unrolled_stages", "tie_last_stage",
+        for name in ("trig", "small_linalg", "select_assembly", "entry_state", "unrolled_stages", "tie_last_stage",
                      "unbatched_single_row", "xla_options"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"FastPaths: parameter '{name}' must be True or False, "
@@ -84,15 +86,18 @@ class FastPaths:
     @classmethod
     def plain(cls) -> "FastPaths":
         """Every path off: the domain code as written, JAX's and diffrax's defaults."""
-        return cls(trig=False, small_linalg=False, entry_state=False, unrolled_stages=False,
+        return cls(trig=False, small_linalg=False, select_assembly=False, entry_state=False,
+                   unrolled_stages=False,
                    tie_last_stage=False,
                    lanes=1, chunk_rows=0, unbatched_single_row=False, xla_options=False)
 
     def for_rollout(self, batched: bool) -> "FastPaths":
-        """The paths that pay for one rollout: "trig" and "entry_state" only in a batch (for
-        one rollout XLA's scalar sin/cos beats the polynomial, and one array per entry only
-        adds loops)."""
-        return self if batched else dataclasses.replace(self, trig=False, entry_state=False)
+        """The paths that pay for one rollout: "trig", "select_assembly" and "entry_state"
+        only in a batch (for one rollout XLA's scalar sin/cos beats the polynomial, a stack of
+        a few scalars costs nothing, and one array per entry only adds loops)."""
+        if batched:
+            return self
+        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False)
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:

@@ -225,18 +225,19 @@ def _assemble(entries, shape):
 
 
 def vector(entries):
-    """`jnp.stack(entries)`; with "small_linalg" assembled by selects (module docstring)."""
+    """`jnp.stack(entries)`; with "select_assembly" (batched rollouts) assembled by selects
+    (module docstring)."""
     entries = list(entries)
-    if not _on("small_linalg") or len(entries) > ASSEMBLE_MAX:
-        return jnp.stack(entries)
+    if not _on("select_assembly") or len(entries) > ASSEMBLE_MAX:
+        return jnp.stack(jnp.broadcast_arrays(*entries))
     return _assemble(entries, (len(entries),))
 
 
 def matrix(rows):
-    """`jnp.stack([jnp.stack(row) for row in rows])`; with "small_linalg" assembled by
+    """`jnp.stack([jnp.stack(row) for row in rows])`; with "select_assembly" assembled by
     selects (module docstring)."""
     rows = [list(row) for row in rows]
     m, n = len(rows), len(rows[0])
-    if not _on("small_linalg") or m * n > ASSEMBLE_MAX:
-        return jnp.stack([jnp.stack(row) for row in rows])
+    if not _on("select_assembly") or m * n > ASSEMBLE_MAX:
+        return jnp.stack([jnp.stack(jnp.broadcast_arrays(*row)) for row in rows])
     return _assemble([e for row in rows for e in row], (m, n))
