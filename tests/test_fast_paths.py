@@ -3,6 +3,7 @@ jit, vmap and grad, the closed loop runs them when `simulate` makes them active,
 terms are evaluated once, and the switch turns everything off."""
 
 import re
+import warnings
 
 import jax
 import jax.numpy as jnp
@@ -202,10 +203,17 @@ def test_switch_resolution_and_environment(monkeypatch):
 def test_compiler_options_follow_the_switch(monkeypatch):
     from jaxctrl._compile import tree_float_dtype
 
+    from jaxctrl.fast_paths.xla_options import _ROLLOUT, _supported
+
     monkeypatch.delenv(fast_paths.ENV_VAR, raising=False)
-    options = jaxctrl.compiler_options(jnp.float64)
-    assert options["xla_cpu_use_fusion_emitters"] is False
-    assert jaxctrl.compiler_options(jnp.float32)["xla_cpu_use_fusion_emitters"] is False
+    # the options this XLA accepts (JAX 0.12 no longer knows the fusion-emitter switch)
+    accepted = {k: v for k, v in _ROLLOUT.items() if _supported(k, v)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        assert jaxctrl.compiler_options(jnp.float64) == (accepted or None)
+        assert jaxctrl.compiler_options(jnp.float32) == (accepted or None)
+    if "xla_cpu_use_fusion_emitters" in accepted:
+        assert accepted["xla_cpu_use_fusion_emitters"] is False
     assert jaxctrl.compiler_options(fast_paths=FastPaths(xla_options=False)) is None
     assert tree_float_dtype((jnp.zeros(2, jnp.float32), jnp.zeros(1))) == jnp.float64
     assert tree_float_dtype((jnp.zeros(2, jnp.float32), 3)) == jnp.float32

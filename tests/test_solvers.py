@@ -93,8 +93,11 @@ def test_unrolling_follows_the_switch_and_the_name():
 def test_a_diffrax_solver_object_gives_the_numbers_of_its_name(pid_case):
     scn, ctrl = pid_case
     by_name = jaxctrl.simulate(scn, ctrl, solver="heun", save_every=10, fast_paths=False)
-    by_object = jaxctrl.simulate(scn, ctrl, solver=diffrax.Heun(), save_every=10)
+    by_object = jaxctrl.simulate(scn, ctrl, solver=diffrax.Heun(), save_every=10, fast_paths=False)
     np.testing.assert_array_equal(by_object.q, by_name.q)
+    # with the fast paths the kernels' arithmetic differs from the plain one only by rounding
+    fast = jaxctrl.simulate(scn, ctrl, solver=diffrax.Heun(), save_every=10)
+    np.testing.assert_allclose(fast.q, by_name.q, rtol=1e-13, atol=1e-15)
     # a solver no name reaches, through diffeqsolve at the scenario's dt
     ssprk3 = jaxctrl.simulate(scn, ctrl, solver=diffrax.SSPRK3() if hasattr(diffrax, "SSPRK3")
                               else diffrax.Bosh3(), engine="diffeqsolve", save_every=10)
