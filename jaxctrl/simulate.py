@@ -54,7 +54,8 @@ from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
 from .plants import AbstractManipulator
-from .plants._base import AtState, evaluated, mass_matrix_is_bad, mass_matrix_message
+from .plants._base import (AtState, evaluated, mass_matrix_is_bad, mass_matrix_message,
+                           same_module)
 from .scenarios import Scenario
 
 STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
@@ -415,32 +416,6 @@ def simulate(
                      compiler_options=compiler_options)
 
 
-def _same_module(a, b) -> bool:
-    """Whether two Modules are equal: same type and structure, every array leaf the same object
-    or (both concrete) equal in shape, dtype and values."""
-    if a is b:
-        return True
-    if type(a) is not type(b):
-        return False
-    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
-    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
-    if tree_a != tree_b:
-        return False
-    for x, y in zip(leaves_a, leaves_b):
-        if x is y:
-            continue
-        if isinstance(x, jax.core.Tracer) or isinstance(y, jax.core.Tracer):
-            return False
-        if not (eqx.is_array_like(x) and eqx.is_array_like(y)):
-            if x != y:
-                return False
-            continue
-        x, y = np.asarray(x), np.asarray(y)
-        if x.shape != y.shape or x.dtype != y.dtype or not np.array_equal(x, y):
-            return False
-    return True
-
-
 def share_plant(controller: AbstractController, plant) -> AbstractController:
     """`controller` with every manipulator model inside it that equals `plant` replaced by
     `plant` itself (the nominal case), so that one vector-field evaluation computes D(q), C
@@ -448,5 +423,5 @@ def share_plant(controller: AbstractController, plant) -> AbstractController:
     if not isinstance(plant, AbstractManipulator):
         return controller
     return jax.tree_util.tree_map(
-        lambda m: plant if isinstance(m, AbstractManipulator) and _same_module(m, plant) else m,
+        lambda m: plant if isinstance(m, AbstractManipulator) and same_module(m, plant) else m,
         controller, is_leaf=lambda x: isinstance(x, AbstractManipulator))

@@ -20,6 +20,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._custom_types import Matrix, Vector
 from ..fast_paths import kernels
@@ -201,23 +202,39 @@ def evaluated(at: "AtState"):
         _EVALUATED.reset(token)
 
 
-def _same_arm(model, arm) -> bool:
-    """Whether `model` is `arm` inside this trace: same type and structure, every array leaf
-    the same object (`simulate.share_plant` and `filter_jit` pass a shared array once)."""
-    if model is arm:
+def same_module(a, b) -> bool:
+    """Whether two Modules are equal: same type and structure, every array leaf the same
+    object or (both concrete) equal in shape, dtype and values. Inside a trace, a model that is
+    the plant has the plant's very leaves (`simulate.share_plant` and `filter_jit` pass a
+    shared array once)."""
+    if a is b:
         return True
-    if type(model) is not type(arm):
+    if type(a) is not type(b):
         return False
-    a, tree_a = jax.tree_util.tree_flatten(model)
-    b, tree_b = jax.tree_util.tree_flatten(arm)
-    return tree_a == tree_b and all(x is y for x, y in zip(a, b))
+    leaves_a, tree_a = jax.tree_util.tree_flatten(a)
+    leaves_b, tree_b = jax.tree_util.tree_flatten(b)
+    if tree_a != tree_b:
+        return False
+    for x, y in zip(leaves_a, leaves_b):
+        if x is y:
+            continue
+        if isinstance(x, jax.core.Tracer) or isinstance(y, jax.core.Tracer):
+            return False
+        if not (eqx.is_array_like(x) and eqx.is_array_like(y)):
+            if x != y:
+                return False
+            continue
+        x, y = np.asarray(x), np.asarray(y)
+        if x.shape != y.shape or x.dtype != y.dtype or not np.array_equal(x, y):
+            return False
+    return True
 
 
 def model_terms(model: AbstractManipulator, q, qd) -> AtState:
     """`model`'s D(q), C(q, qd) qd, G(q), F(qd) at (q, qd): the closed loop's own evaluation
     when `model` is the plant and (q, qd) the measured state, else evaluated here."""
     at = _EVALUATED.get()
-    if at is not None and at._here(q, qd) and _same_arm(model, at.arm):
+    if at is not None and at._here(q, qd) and same_module(model, at.arm):
         return at
     return AtState(model, q, qd)
 
