@@ -80,7 +80,7 @@ def _kernels(A, x, W, sigma):
     return (kernels.solve(A, x), kernels.matvec(A, x), kernels.rmatvec(W, sigma),
             kernels.solve(E, x), kernels.matvec(E, s), kernels.as_array(E),
             kernels.vector([x[0] * 2, x[-1] - 1, s[0]]), kernels.matrix([[x[0], c[0]], [s[-1], x[-1]]]),
-            kernels.sin(x), kernels.cos(x))
+            kernels.joined([x[0] * 2, c[-1], 1.5]), kernels.sin(x), kernels.cos(x))
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5])
@@ -123,11 +123,23 @@ def test_fast_closed_loop_equals_the_plain_one(scenario, law):
     for got, want in zip(jax.tree_util.tree_leaves(fast), jax.tree_util.tree_leaves(plain)):
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-9)
     # what XLA runs for a batch: no LAPACK calls or dots; without a network (whose input X is
-    # a concatenate of 5n entries), no minor-axis concatenates or transposes either
-    ops = set(re.findall(r"= \S+ ([a-z\-]+)\(", hlo))
-    assert not ops & {"custom-call", "dot"}, ops
+    # a concatenate of 5n entries), no transposes and one concatenate only, the solve's qdd
+    # joined along the minor axis (`kernels.joined`)
+    ops = re.findall(r"= \S+ ([a-z\-]+)\(", hlo)
+    assert not set(ops) & {"custom-call", "dot"}, set(ops)
     if not law.startswith("nn"):
-        assert not ops & {"transpose", "concatenate"}, ops
+        assert "transpose" not in ops and ops.count("concatenate") <= 1, ops
+
+
+def test_joined_entries_meet_along_the_minor_axis_of_a_batch():
+    f = lambda x: kernels.joined([jnp.sin(x[0]) * x[1], jnp.cos(x[1]), x[0] + 1.0])  # noqa: E731
+    xs = jnp.asarray(np.random.default_rng(0).normal(size=(64, 2)))
+    with kernels.active(BATCHED):
+        hlo = jax.jit(jax.vmap(f)).lower(xs).compile().as_text()
+        got = jax.vmap(f)(xs)
+    np.testing.assert_array_equal(got, jax.vmap(f)(xs))  # plain: jnp.stack
+    assert got.shape == (64, 3)
+    assert "transpose" not in hlo and "f64[64,3]{0,1}" not in hlo  # no batch-minor layout
 
 
 def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated(monkeypatch):

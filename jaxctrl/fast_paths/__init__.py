@@ -11,7 +11,8 @@ on:
 |                        | polynomials that XLA vectorises (batched rollouts only)           | `trig.py`         |
 | `small_linalg`         | `kernels.solve` of n <= 3 by the adjugate, `kernels.matvec` as     | `kernels.py`      |
 |                        | multiply-adds of entries, `kernels.rmatvec` as a multiply and sum |                   |
-| `select_assembly`      | `kernels.vector`/`matrix` by selects, not stacks (batched only)    | `kernels.py`      |
+| `select_assembly`      | `kernels.vector`/`matrix` by selects, not stacks, and a solve's    | `kernels.py`      |
+|                        | result joined by one minor-axis concatenate (batched only)         |                   |
 | `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
 | `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
@@ -60,7 +61,7 @@ class FastPaths:
     trig: bool = True
     small_linalg: bool = True
     select_assembly: bool = True
-    entry_state: bool = False  # measured slower than the whole arrays since the kernels assemble by selects
+    entry_state: bool = True
     unrolled_stages: bool = True
     tie_last_stage: bool = True
     lanes: int = 8

@@ -7,8 +7,10 @@ vectorise; whatever computes the entries is fused into that loop and, for each o
 column, evaluated again. Carried instead as one (N,) array per entry, the state never needs
 a concatenate. Carried as entries, the step's arithmetic on the state runs over contiguous
 rows, and the vector field sees vectors assembled by `kernels.vector` (selects, which XLA
-folds away where an entry is read back). Off by default (`FastPaths(entry_state=True)`): with
-the kernels' assembly it measured no faster on the shipped arms (benchmarks/README.md).
+folds away where an entry is read back). On by default in batched rollouts
+(`FastPaths(entry_state=False)` turns it off): with the vector field's last entries joined by
+one concatenate (`kernels.joined`) it gains most on the 3-DOF arms (benchmarks/README.md,
+Run 17), at a longer compile where a controller's state has many small leaves.
 
 `EntryLayout.of(tree)` describes a state pytree; `split` and `join` convert between it and its
 entries (leaves with more than `max_entries` entries stay whole).

@@ -18,6 +18,7 @@ in forms that XLA fuses and vectorises:
 | `entries(rows)`     | a small matrix kept as its entries (`Small`), which `solve`     | `jnp.stack`         |
 |                     | and `matvec` read one by one                                  |                     |
 | `matrix(rows)`      | rows of entries to a matrix, the same way                     | `jnp.stack`         |
+| `joined(entries)`   | a vector field's last entries joined by one concatenate       | `jnp.stack`         |
 
 Under `vmap`, `jnp.stack` of per-row scalars is a stack along a new major axis and a
 transpose (the batch axis goes first): a concatenate along the minor axis and a copy, which
@@ -102,12 +103,12 @@ def solve(A, b):
         A = A.array()
     if isinstance(A, Small):
         n = A.shape[0]
-        return vector(solve_entries([list(r) for r in A.entries], [b[i] for i in range(n)]))
+        return joined(solve_entries([list(r) for r in A.entries], [b[i] for i in range(n)]))
     n = b.shape[0] if b.ndim == 1 else -1
     if not (A.ndim == 2 and A.shape == (n, n) and _small("small_linalg", n, SOLVE_MAX)):
         return jnp.linalg.solve(A, b)
     a = [[A[i, j] for j in range(n)] for i in range(n)]
-    return vector(solve_entries(a, [b[i] for i in range(n)]))
+    return joined(solve_entries(a, [b[i] for i in range(n)]))
 
 
 def solve_entries(a, b):
@@ -231,6 +232,22 @@ def vector(entries):
     if not _on("select_assembly") or len(entries) > ASSEMBLE_MAX:
         return jnp.stack(jnp.broadcast_arrays(*entries))
     return _assemble(entries, (len(entries),))
+
+
+def joined(entries):
+    """`jnp.stack(entries)`; with "select_assembly" (batched rollouts) as a concatenate of
+    one-entry pieces, which under `vmap` joins the per-entry arrays along the minor axis.
+
+    For the last values of a vector field (the solve's qdd): XLA fuses the arithmetic of
+    every entry into that one concatenate, where the selects of `vector` keep each entry in
+    a loop of its own that recomputes what the entries share (the sin/cos, D(q), the torque).
+    """
+    entries = jnp.broadcast_arrays(*entries)
+    if not _on("select_assembly") or len(entries) > ASSEMBLE_MAX:
+        return jnp.stack(entries)
+    # reshape, not expand_dims: under vmap it keeps the batch axis first, so the pieces are
+    # (N, 1) and the concatenate runs along the minor axis with no transpose after it
+    return lax.concatenate([lax.reshape(x, (1,) + x.shape) for x in entries], 0)
 
 
 def matrix(rows):
