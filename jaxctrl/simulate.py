@@ -139,11 +139,27 @@ def _closed_loop(t, y, args):
     m = Measurement(*scenario.plant.measure(plant_state))
     plant = _evaluated(scenario, m)
     ref = scenario.reference(t)
-    with _controller_context(plant):
-        tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
     tau_d = scenario.disturbance(t, plant.n_dof)
+    with _controller_context(plant):
+        entries = _torque_entries(plant, controller, t, m, ref, ctrl_state)
+        if entries is not None:
+            # joint by joint from the controller's torque to qdd (`kernels.entry_wise`)
+            tau, d_ctrl = entries
+            qdd = plant.forward_dynamics_entries([tau[i] + tau_d[i] for i in range(len(tau))])
+            return (m.qd, qdd), d_ctrl
+        tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
     return d_plant, d_ctrl
+
+
+def _torque_entries(plant, controller, t, m, ref, ctrl_state):
+    """The controller's torque as per-joint values where the loop can go entry-wise: a rigid
+    arm evaluated with D as entries, the "entry_arithmetic" path on, and a law that has the
+    form (`torque_entries_and_derivative`); else None."""
+    if not (isinstance(plant, AtState) and isinstance(plant.D, _fast_paths.kernels.Small)
+            and _fast_paths.kernels.entry_wise(plant.n_dof)):
+        return None
+    return controller.torque_entries_and_derivative(t, m, ref, ctrl_state)
 
 
 def _sample(t, y, args):

@@ -2,6 +2,7 @@
 jit, vmap and grad, the closed loop runs them when `simulate` makes them active, the model
 terms are evaluated once, and the switch turns everything off."""
 
+import dataclasses
 import re
 import warnings
 
@@ -140,6 +141,30 @@ def test_joined_entries_meet_along_the_minor_axis_of_a_batch():
     np.testing.assert_array_equal(got, jax.vmap(f)(xs))  # plain: jnp.stack
     assert got.shape == (64, 3)
     assert "transpose" not in hlo and "f64[64,3]{0,1}" not in hlo  # no batch-minor layout
+
+
+@pytest.mark.parametrize("law", ["smc", "smcb", "bsmc", "pidsmcb", "tsmc", "btsmc", "ibsmc"])
+def test_the_entry_wise_loop_gives_the_vector_loops_numbers(law, monkeypatch):
+    """2 joints, batched: the sliding-mode laws whose surfaces are joint by joint go from
+    torque to qdd as lists of per-joint values (`kernels.entry_wise`), with the numbers of the
+    vector path; the pseudo-inverse of IBSMC and BTSMC couples the joints: they keep the vectors."""
+    from jaxctrl.plants._base import AtState
+
+    scn, ctrl, y0 = _loop_case("two_link_ch3", law)
+    args = (scn, share_plant(ctrl, scn.plant))
+    t = jnp.asarray(0.37)
+    calls = []
+    original = AtState.forward_dynamics_entries
+    monkeypatch.setattr(AtState, "forward_dynamics_entries",
+                        lambda self, tau: calls.append(1) or original(self, tau))
+    batch = jax.tree_util.tree_map(lambda x: jnp.stack([x, 1.1 * x, 0.9 * x]), y0)
+    with kernels.active(BATCHED):
+        entry = jax.vmap(lambda y: _closed_loop(t, y, args))(batch)
+    with kernels.active(dataclasses.replace(BATCHED, entry_arithmetic=False)):
+        vector = jax.vmap(lambda y: _closed_loop(t, y, args))(batch)
+    for got, want in zip(jax.tree_util.tree_leaves(entry), jax.tree_util.tree_leaves(vector)):
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-9)
+    assert bool(calls) == (law not in ("ibsmc", "btsmc"))
 
 
 def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated(monkeypatch):

@@ -4,6 +4,7 @@
     __call__(t, measurement, reference, state)      -> tau        (control torque, (n,))
     state_derivative(t, measurement, reference, state) -> d state / dt
     torque_and_derivative(t, measurement, reference, state) -> (tau, d state / dt)
+    torque_entries_and_derivative(...)              -> ([tau_i], d state / dt), or None
     outputs(t, measurement, reference, state)       -> dict of extra signals for the Trajectory
 
 Integral terms, adaptation laws and observer states are ODE states integrated together with
@@ -53,6 +54,13 @@ class AbstractController(eqx.Module):
         (a surface, a network's activations, an observer's estimate) computes it once."""
         return (self(t, measurement, reference, state),
                 self.state_derivative(t, measurement, reference, state))
+
+    def torque_entries_and_derivative(self, t, measurement: Measurement, reference, state):
+        """([tau_1, ..., tau_n], d state / dt): the torque as a list of per-joint values, for
+        the closed loop's entry-wise path (`fast_paths.kernels.entry_wise`), or None where the
+        law has no such form (the default: the closed loop then calls
+        `torque_and_derivative`). Must give `torque_and_derivative`'s values to rounding."""
+        return None
 
     def outputs(self, t, measurement: Measurement, reference, state) -> dict:
         """Extra signals recorded in the Trajectory (sliding variables, estimates, ...)."""

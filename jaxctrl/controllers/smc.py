@@ -86,6 +86,30 @@ class SlidingModeController(AbstractController):
         tau0, tauc, _ = self._torques(measurement, reference, state)
         return tau0 + tauc
 
+    def torque_entries_and_derivative(self, t, measurement, reference, state):
+        """The torque joint by joint (`fast_paths.kernels.entry_wise`): joint i's surface on
+        its own errors, tau_i = sum_j D_ij (qdd_d + v_eq + v_cross + scale K_w f(s / phi))_j
+        + h_i, i.e. tau_0 + tau_c with D's product taken once."""
+        n = measurement.q.shape[0]
+        if not (self.surface.entry_wise and kernels.entry_wise(n)):
+            return None
+        D, h = model_terms(self.model, measurement.q, measurement.qd)
+        if not isinstance(D, kernels.Small):
+            return None
+        gain = lambda g, i: jnp.broadcast_to(g, (n,))[i]  # noqa: E731
+        accel = []
+        for i in range(n):
+            e = reference.q[i] - measurement.q[i]
+            ed = reference.qd[i] - measurement.qd[i]
+            z = state[i] if self.surface.uses_integral else jnp.zeros_like(e)
+            terms = self.surface.at_joint(i, n)(e, ed, z)
+            reaching = terms.scale * gain(self.K_w, i) * switch(self.switching,
+                                                                terms.s / gain(self.phi, i))
+            accel.append(reference.qdd[i] + terms.v_eq + terms.v_cross
+                         + self.reaching_sign * reaching)
+        tau = [d_accel + h[i] for i, d_accel in enumerate(kernels.matvec_entries(D, accel))]
+        return tau, self.state_derivative(t, measurement, reference, state)
+
     def state_derivative(self, t, measurement, reference, state):
         if self.surface.uses_integral:
             return reference.q - measurement.q

@@ -25,6 +25,7 @@ import abc
 from typing import ClassVar, NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 
 from .._custom_types import Array, Vector
@@ -51,6 +52,14 @@ class AbstractSurface(eqx.Module):
     """A sliding surface s(e, ed, z) with its equivalent-control terms."""
 
     uses_integral: ClassVar[bool] = False
+    # whether joint i's terms depend on joint i's errors only (then `at_joint(i, n)` evaluated
+    # on that joint's scalars gives entry i of the terms)
+    entry_wise: ClassVar[bool] = True
+
+    def at_joint(self, i: int, n: int) -> "AbstractSurface":
+        """This surface with every gain replaced by joint i's (a scalar gain stays)."""
+        return jax.tree_util.tree_map(
+            lambda g: jnp.broadcast_to(g, (n,))[i] if jnp.ndim(g) else g, self)
 
     @abc.abstractmethod
     def __call__(self, e: Vector, ed: Vector, z) -> SurfaceTerms:
@@ -103,6 +112,10 @@ class IntegralBacksteppingSurface(AbstractSurface):
     lam2: Array
     pinv_eps: float = eqx.field(static=True, default=PINV_EPS)
     joint_wise: bool = eqx.field(static=True, default=False)
+
+    @property
+    def entry_wise(self) -> bool:  # type: ignore[override]
+        return self.joint_wise  # s (s^T s)^-1 sum(c) couples the joints
 
     def __call__(self, e, ed, z):
         e2 = ed + self.lam1 * e + self.lam2 * z
@@ -166,6 +179,10 @@ class BacksteppingTerminalSurface(AbstractSurface):
     @property
     def uses_integral(self) -> bool:  # type: ignore[override]
         return self.lam3 is not None
+
+    @property
+    def entry_wise(self) -> bool:  # type: ignore[override]
+        return self.joint_wise  # s (s^T s)^-1 sum(c) couples the joints
 
     def __call__(self, e, ed, z):
         a = self.omega1 / self.omega2

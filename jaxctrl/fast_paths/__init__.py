@@ -14,6 +14,8 @@ on:
 | `select_assembly`      | `kernels.vector`/`matrix` by selects, not stacks, and a solve's    | `kernels.py`      |
 |                        | result joined by one minor-axis concatenate (batched only)         |                   |
 | `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
+| `entry_arithmetic`     | the controller's torque and the plant's qdd joint by joint, as     | `simulate.py`,    |
+|                        | lists of per-joint arrays (batched only, n <= 2)                   | `controllers/`    |
 | `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
 | `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`   |
@@ -21,7 +23,7 @@ on:
 | `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
 | `xla_options`          | XLA CPU compiler options for the batch evaluations of `tune`       | `xla_options.py`  |
 
-"trig", "select_assembly" and "entry_state" pay only when a rollout is one of a vmapped batch, which the caller
+"trig", "select_assembly", "entry_state" and "entry_arithmetic" pay only when a rollout is one of a vmapped batch, which the caller
 says: `simulate(..., batched=True)`; `tune.evaluate`, `tune.run` and `tune.gradients` do.
 Each path gives the plain code's numbers to rounding (tested); what each one gained is in the
 repository's `benchmarks/README.md`. A plant written in plain `jnp` works the same, without
@@ -62,6 +64,7 @@ class FastPaths:
     small_linalg: bool = True
     select_assembly: bool = True
     entry_state: bool = True
+    entry_arithmetic: bool = True
     unrolled_stages: bool = True
     tie_last_stage: bool = True
     lanes: int = 8
@@ -70,7 +73,8 @@ class FastPaths:
     xla_options: bool = True
 
     def __post_init__(self):
-        for name in ("trig", "small_linalg", "select_assembly", "entry_state", "unrolled_stages", "tie_last_stage",
+        for name in ("trig", "small_linalg", "select_assembly", "entry_state", "entry_arithmetic",
+                     "unrolled_stages", "tie_last_stage",
                      "unbatched_single_row", "xla_options"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"FastPaths: parameter '{name}' must be True or False, "
@@ -88,6 +92,7 @@ class FastPaths:
     def plain(cls) -> "FastPaths":
         """Every path off: the domain code as written, JAX's and diffrax's defaults."""
         return cls(trig=False, small_linalg=False, select_assembly=False, entry_state=False,
+                   entry_arithmetic=False,
                    unrolled_stages=False,
                    tie_last_stage=False,
                    lanes=1, chunk_rows=0, unbatched_single_row=False, xla_options=False)
@@ -98,7 +103,8 @@ class FastPaths:
         a few scalars costs nothing, and one array per entry only adds loops)."""
         if batched:
             return self
-        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False)
+        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False,
+                                   entry_arithmetic=False)
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:

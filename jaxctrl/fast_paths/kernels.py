@@ -51,6 +51,7 @@ from . import trig
 SOLVE_MAX = 3
 MATVEC_MAX = 4
 ASSEMBLE_MAX = 16  # entries of a vector or matrix assembled by selects
+ENTRY_ARITHMETIC_MAX = 2  # joints of a closed loop computed entry by entry (`entry_wise`)
 
 _ACTIVE: contextvars.ContextVar = contextvars.ContextVar("jaxctrl_fast_paths", default=None)
 
@@ -91,6 +92,19 @@ def sin(x):
 def cos(x):
     """cos x (see `sincos`)."""
     return sincos(x)[1] if _on("trig") else jnp.cos(x)
+
+
+def entry_wise(n: int) -> bool:
+    """Whether a closed loop of n joints computes its torque and qdd joint by joint: the
+    "entry_arithmetic" path (batched rollouts) with the adjugate solve (n <= 3).
+
+    Under `vmap` a controller's (n,)-vectors are (N, n) arrays; XLA reads each of their
+    columns in every entry of the torque and of qdd and, rather than recompute them, gives
+    each its own loop. Written as lists of per-joint (N,) arrays, the whole vector field
+    becomes one loop that ends in the `joined` qdd. Up to two joints: with three, each
+    joint's loop recomputes what the joints share and measured slower than the vectors
+    (benchmarks/README.md, Run 17)."""
+    return _on("entry_arithmetic") and _on("small_linalg") and n <= ENTRY_ARITHMETIC_MAX
 
 
 def _small(name: str, size: int, limit: int) -> bool:
@@ -137,6 +151,11 @@ def matvec(A, x):
         return A @ x
     m, n = A.shape
     return vector(_rows_times([[A[i, j] for j in range(n)] for i in range(m)], x))
+
+
+def matvec_entries(A: "Small", x) -> list:
+    """A @ x as a list of entries, for A's entries (`Small`) and x a list (or vector)."""
+    return _rows_times(A.entries, x)
 
 
 def _rows_times(rows, x):

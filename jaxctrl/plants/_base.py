@@ -164,6 +164,14 @@ class AtState(AbstractManipulator):
             return self.arm.forward_dynamics(q, qd, tau)
         return kernels.solve(self.D, tau - self.Cqd - self.G - self.F)
 
+    def forward_dynamics_entries(self, tau):
+        """qdd at the evaluated state from the torque as a list of per-joint values (the
+        closed loop's entry-wise path, `fast_paths.kernels.entry_wise`; D as entries):
+        D^-1 (tau - C qd - G - F) row by row, joined into one vector."""
+        n = len(tau)
+        rhs = [tau[i] - (self.Cqd[i] + self.G[i] + self.F[i]) for i in range(n)]
+        return kernels.joined(kernels.solve_entries([list(r) for r in self.D.entries], rhs))
+
     def terms(self, q, qd):
         if self._here(q, qd):
             return self.D, self.Cqd, self.G, self.F
