@@ -143,11 +143,13 @@ def test_joined_entries_meet_along_the_minor_axis_of_a_batch():
     assert "transpose" not in hlo and "f64[64,3]{0,1}" not in hlo  # no batch-minor layout
 
 
-@pytest.mark.parametrize("law", ["smc", "smcb", "bsmc", "pidsmcb", "tsmc", "btsmc", "ibsmc"])
+@pytest.mark.parametrize("law", ["pd", "pid", "smc", "smcb", "bsmc", "pidsmcb", "tsmc", "btsmc",
+                                 "ibsmc", "nnbsmc"])
 def test_the_entry_wise_loop_gives_the_vector_loops_numbers(law, monkeypatch):
-    """2 joints, batched: the sliding-mode laws whose surfaces are joint by joint go from
+    """2 joints, batched: PD, PID and the sliding-mode laws whose surfaces are joint by joint go from
     torque to qdd as lists of per-joint values (`kernels.entry_wise`), with the numbers of the
-    vector path; the pseudo-inverse of IBSMC and BTSMC couples the joints: they keep the vectors."""
+    vector path; the pseudo-inverse of IBSMC and BTSMC couples the joints: they keep the vectors,
+    as the neural laws do (no entry-wise form)."""
     from jaxctrl.plants._base import AtState
 
     scn, ctrl, y0 = _loop_case("two_link_ch3", law)
@@ -164,7 +166,7 @@ def test_the_entry_wise_loop_gives_the_vector_loops_numbers(law, monkeypatch):
         vector = jax.vmap(lambda y: _closed_loop(t, y, args))(batch)
     for got, want in zip(jax.tree_util.tree_leaves(entry), jax.tree_util.tree_leaves(vector)):
         np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-9)
-    assert bool(calls) == (law not in ("ibsmc", "btsmc"))
+    assert bool(calls) == (law not in ("ibsmc", "btsmc", "nnbsmc"))
 
 
 def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated(monkeypatch):

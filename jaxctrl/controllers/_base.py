@@ -67,6 +67,11 @@ class AbstractController(eqx.Module):
         return {}
 
 
+def joint_gain(gain, i: int, n: int):
+    """Joint i's value of a gain given per joint ((n,)) or for all joints (a scalar)."""
+    return jnp.broadcast_to(gain, (n,))[i] if jnp.ndim(gain) else gain
+
+
 def no_state(scenario):
     """The state of a stateless controller: an empty array (diffrax's saving needs an array
     leaf; an empty tuple breaks `diffeqsolve`'s checkpointed loop). Its derivative is itself."""

@@ -36,13 +36,43 @@ from ..fast_paths import kernels
 from ..disturbances import AbstractDisturbance
 from ..plants import AbstractManipulator
 from ..plants._base import model_terms
-from ._base import AbstractController, Measurement, no_state
+from ._base import AbstractController, Measurement, joint_gain, no_state
 
 
 def computed_torque(model: AbstractManipulator, measurement: Measurement, qdd_command):
     """tau = D(q) qdd_command + C(q, qd) qd + G(q) + F(qd), the inverse dynamics of (2.1)."""
     at = model_terms(model, *measurement)  # the closed loop's, when the model is the plant
     return kernels.matvec(at.D, qdd_command) + at.Cqd + at.G + at.F
+
+
+def computed_torque_entries(model: AbstractManipulator, measurement: Measurement, qdd_command):
+    """`computed_torque` as a list of per-joint torques, for the closed loop's entry-wise path
+    (`qdd_command` a list); None unless D(q) is held as its entries (`kernels.Small`)."""
+    at = model_terms(model, *measurement)
+    if not isinstance(at.D, kernels.Small):
+        return None
+    h = at.Cqd + at.G + at.F
+    return [d + h[i] for i, d in enumerate(kernels.matvec_entries(at.D, qdd_command))]
+
+
+def _pd_entries(law, t, measurement, reference, integral):
+    """Per-joint torques of PD/PID (`integral` None for PD), or None (see
+    `AbstractController.torque_entries_and_derivative`)."""
+    n = measurement.q.shape[0]
+    if not kernels.entry_wise(n):
+        return None
+    command = []
+    for i in range(n):
+        u = joint_gain(law.Kp, i, n) * (reference.q[i] - measurement.q[i])
+        if integral is not None:  # the vector law's order of the sum: Kp e + Ki z + Kd ed
+            u = u + joint_gain(law.Ki, i, n) * integral[i]
+        u = u + joint_gain(law.Kd, i, n) * (reference.qd[i] - measurement.qd[i])
+        command.append(reference.qdd[i] + u)
+    tau = computed_torque_entries(law.model, measurement, command)
+    if tau is None or law.disturbance_feedforward is None:
+        return tau
+    feedforward = _feedforward(law.disturbance_feedforward, t, n)
+    return [tau[i] + feedforward[i] for i in range(n)]
 
 
 def _feedforward(disturbance: Optional[AbstractDisturbance], t, n):
@@ -66,6 +96,10 @@ class PD(AbstractController):
         tau = computed_torque(self.model, measurement, reference.qdd + self.Kp * e + self.Kd * ed)
         return tau + _feedforward(self.disturbance_feedforward, t, e.shape[0])
 
+    def torque_entries_and_derivative(self, t, measurement, reference, state):
+        tau = _pd_entries(self, t, measurement, reference, None)
+        return None if tau is None else (tau, state)
+
     def state_derivative(self, t, measurement, reference, state):
         return state
 
@@ -88,6 +122,10 @@ class PID(AbstractController):
         u = self.Kp * e + self.Ki * state + self.Kd * ed
         tau = computed_torque(self.model, measurement, reference.qdd + u)
         return tau + _feedforward(self.disturbance_feedforward, t, e.shape[0])
+
+    def torque_entries_and_derivative(self, t, measurement, reference, state):
+        tau = _pd_entries(self, t, measurement, reference, state)
+        return None if tau is None else (tau, self.state_derivative(t, measurement, reference, state))
 
     def state_derivative(self, t, measurement, reference, state):
         return reference.q - measurement.q

@@ -34,7 +34,8 @@ from .._custom_types import Array
 from ..fast_paths import kernels
 from ..plants import AbstractManipulator
 from ..plants._base import model_terms as evaluated_terms
-from ._base import AbstractController, no_state
+from ._base import AbstractController, joint_gain, no_state
+from .pid import computed_torque_entries
 from .surfaces import AbstractSurface
 from .switching import check_switching, switch
 
@@ -93,22 +94,18 @@ class SlidingModeController(AbstractController):
         n = measurement.q.shape[0]
         if not (self.surface.entry_wise and kernels.entry_wise(n)):
             return None
-        D, h = model_terms(self.model, measurement.q, measurement.qd)
-        if not isinstance(D, kernels.Small):
-            return None
-        gain = lambda g, i: jnp.broadcast_to(g, (n,))[i]  # noqa: E731
         accel = []
         for i in range(n):
             e = reference.q[i] - measurement.q[i]
             ed = reference.qd[i] - measurement.qd[i]
             z = state[i] if self.surface.uses_integral else jnp.zeros_like(e)
             terms = self.surface.at_joint(i, n)(e, ed, z)
-            reaching = terms.scale * gain(self.K_w, i) * switch(self.switching,
-                                                                terms.s / gain(self.phi, i))
+            s_over_phi = terms.s / joint_gain(self.phi, i, n)
+            reaching = terms.scale * joint_gain(self.K_w, i, n) * switch(self.switching, s_over_phi)
             accel.append(reference.qdd[i] + terms.v_eq + terms.v_cross
                          + self.reaching_sign * reaching)
-        tau = [d_accel + h[i] for i, d_accel in enumerate(kernels.matvec_entries(D, accel))]
-        return tau, self.state_derivative(t, measurement, reference, state)
+        tau = computed_torque_entries(self.model, measurement, accel)
+        return None if tau is None else (tau, self.state_derivative(t, measurement, reference, state))
 
     def state_derivative(self, t, measurement, reference, state):
         if self.surface.uses_integral:

@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 
 from .._custom_types import Array, Vector
+from ._base import joint_gain
 from .powers import abs_power_safe, sig_power
 
 PINV_EPS = 1e-2
@@ -58,8 +59,7 @@ class AbstractSurface(eqx.Module):
 
     def at_joint(self, i: int, n: int) -> "AbstractSurface":
         """This surface with every gain replaced by joint i's (a scalar gain stays)."""
-        return jax.tree_util.tree_map(
-            lambda g: jnp.broadcast_to(g, (n,))[i] if jnp.ndim(g) else g, self)
+        return jax.tree_util.tree_map(lambda g: joint_gain(g, i, n), self)
 
     @abc.abstractmethod
     def __call__(self, e: Vector, ed: Vector, z) -> SurfaceTerms:
