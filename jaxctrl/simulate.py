@@ -146,7 +146,8 @@ def _closed_loop(t, y, args):
             # joint by joint from the controller's torque to qdd (`kernels.entry_wise`)
             tau, d_ctrl = entries
             qdd = plant.forward_dynamics_entries([tau[i] + tau_d[i] for i in range(len(tau))])
-            return (m.qd, qdd), d_ctrl
+            _, qd = plant_state  # a rigid arm's state, as in `AbstractManipulator.dynamics`
+            return (qd, qdd), d_ctrl
         tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
     return d_plant, d_ctrl
