@@ -169,6 +169,22 @@ def test_the_entry_wise_loop_gives_the_vector_loops_numbers(law, monkeypatch):
     assert bool(calls) == (law not in ("ibsmc", "btsmc", "nnbsmc"))
 
 
+def test_a_single_rollout_goes_entry_wise_too_with_the_same_numbers(monkeypatch):
+    from jaxctrl.plants._base import AtState
+
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=0.3)
+    ctrl = jaxctrl.controllers.make("pidsmcb", scn.plant)
+    calls = []
+    original = AtState.forward_dynamics_entries
+    monkeypatch.setattr(AtState, "forward_dynamics_entries",
+                        lambda self, tau: calls.append(1) or original(self, tau))
+    entry = jaxctrl.simulate(scn, ctrl, fast_paths=FAST)
+    assert calls
+    vector = jaxctrl.simulate(scn, ctrl, fast_paths=dataclasses.replace(FAST, entry_arithmetic=False))
+    np.testing.assert_allclose(entry.q, vector.q, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(entry.tau, vector.tau, rtol=1e-8, atol=1e-8)
+
+
 def test_a_controller_whose_model_is_the_plant_gets_the_terms_the_loop_evaluated(monkeypatch):
     """Nominal case: D(q), C qd, G, F evaluated once per vector-field evaluation, for the plant
     and the controller (its observer's solve included); a perturbed model on its own."""

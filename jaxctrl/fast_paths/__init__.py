@@ -15,7 +15,7 @@ on:
 |                        | result joined by one minor-axis concatenate (batched only)         |                   |
 | `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
 | `entry_arithmetic`     | the controller's torque and the plant's qdd joint by joint, as     | `simulate.py`,    |
-|                        | lists of per-joint arrays (batched only, n <= 2)                   | `controllers/`    |
+|                        | lists of per-joint arrays (n <= 2)                                 | `controllers/`    |
 | `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
 | `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`   |
@@ -23,7 +23,7 @@ on:
 | `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
 | `xla_options`          | XLA CPU compiler options for the batch evaluations of `tune`       | `xla_options.py`  |
 
-"trig", "select_assembly", "entry_state" and "entry_arithmetic" pay only when a rollout is one of a vmapped batch, which the caller
+"trig", "select_assembly" and "entry_state" pay only when a rollout is one of a vmapped batch, which the caller
 says: `simulate(..., batched=True)`; `tune.evaluate`, `tune.run` and `tune.gradients` do.
 Each path gives the plain code's numbers to rounding (tested); what each one gained is in the
 repository's `benchmarks/README.md`. A plant written in plain `jnp` works the same, without
@@ -103,8 +103,7 @@ class FastPaths:
         a few scalars costs nothing, and one array per entry only adds loops)."""
         if batched:
             return self
-        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False,
-                                   entry_arithmetic=False)
+        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False)
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:

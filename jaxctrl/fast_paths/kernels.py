@@ -96,13 +96,14 @@ def cos(x):
 
 def entry_wise(n: int) -> bool:
     """Whether a closed loop of n joints computes its torque and qdd joint by joint: the
-    "entry_arithmetic" path (batched rollouts) with the adjugate solve (n <= 3).
+    "entry_arithmetic" path with the adjugate solve, up to two joints.
 
     Under `vmap` a controller's (n,)-vectors are (N, n) arrays; XLA reads each of their
     columns in every entry of the torque and of qdd and, rather than recompute them, gives
     each its own loop. Written as lists of per-joint (N,) arrays, the whole vector field
-    becomes one loop that ends in the `joined` qdd. Up to two joints: with three, each
-    joint's loop recomputes what the joints share and measured slower than the vectors
+    becomes one loop that ends in the `joined` qdd; in a single rollout the lists are scalars,
+    with no small-vector loops at all. With three joints each joint's arithmetic recomputes
+    what the joints share, and it measured no faster batched and slower alone
     (benchmarks/README.md, Run 17)."""
     return _on("entry_arithmetic") and _on("small_linalg") and n <= ENTRY_ARITHMETIC_MAX
 
