@@ -81,7 +81,10 @@ def _check_jit_vmap_grad(name, **simulate_options):
     everything = jax.jit(lambda v, s: (cost(v), jax.vmap(cost)(s), jax.grad(cost)(v)))
     c0, batch, grads = everything(values, stacked)
     assert np.isfinite(float(c0))
-    np.testing.assert_allclose(batch[0], c0, rtol=1e-10)
+    # one program, compiled once for a single rollout and once vectorised: the machine code
+    # differs in its last bits, which a sliding-mode boundary layer (K_w / phi ~ 1e4-1e5)
+    # amplifies ~1e3-fold (PIDSMCB on the fast path: 1.05e-10 relative)
+    np.testing.assert_allclose(batch[0], c0, rtol=1e-9)
     assert batch[1] != batch[0]  # the second row is its own rollout
     for g, gname in zip(grads, names):
         assert np.all(np.isfinite(np.asarray(g))), gname
