@@ -51,8 +51,7 @@ def computed_torque_entries(model: AbstractManipulator, measurement: Measurement
     at = model_terms(model, *measurement)
     if not isinstance(at.D, kernels.Small):
         return None
-    h = at.Cqd + at.G + at.F
-    return [d + h[i] for i, d in enumerate(kernels.matvec_entries(at.D, qdd_command))]
+    return [d + h for d, h in zip(kernels.matvec_entries(at.D, qdd_command), at.h_entries())]
 
 
 def _pd_entries(law, t, measurement, reference, integral):

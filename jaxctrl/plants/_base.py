@@ -164,13 +164,16 @@ class AtState(AbstractManipulator):
             return self.arm.forward_dynamics(q, qd, tau)
         return kernels.solve(self.D, tau - self.Cqd - self.G - self.F)
 
+    def h_entries(self) -> list:
+        """h = C qd + G + F at the evaluated state, joint by joint (the entry-wise path's
+        computed torque and qdd read the same values)."""
+        return [self.Cqd[i] + self.G[i] + self.F[i] for i in range(self.arm.n_dof)]
+
     def forward_dynamics_entries(self, tau):
         """qdd at the evaluated state from the torque as a list of per-joint values (the
         closed loop's entry-wise path, `fast_paths.kernels.entry_wise`; D as entries):
-        D^-1 (tau - C qd - G - F) row by row, joined into one vector."""
-        n = len(tau)
-        rhs = [tau[i] - (self.Cqd[i] + self.G[i] + self.F[i]) for i in range(n)]
-        return kernels.joined(kernels.solve_entries([list(r) for r in self.D.entries], rhs))
+        D^-1 (tau - h) row by row, joined into one vector."""
+        return kernels.solve(self.D, [u - h for u, h in zip(tau, self.h_entries())])
 
     def terms(self, q, qd):
         if self._here(q, qd):
