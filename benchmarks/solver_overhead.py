@@ -32,7 +32,7 @@ import jaxctrl
 from jaxctrl import tune
 from jaxctrl.fast_paths import trig as _trig
 from jaxctrl._solvers import RK4, make_solver
-from jaxctrl.simulate import _closed_loop
+from jaxctrl.closed_loop import vector_field as _closed_loop
 
 from _common import machine, write_results  # benchmarks/ is the script's folder
 

@@ -181,7 +181,7 @@ def vector_field_flops(obj, n=64):
 
     XLA's analysis counts a loop body once, whatever its trip count, so the rollout's own count
     is useless; an RK4 step is 4 evaluations (plus a few axpys, ignored)."""
-    from jaxctrl.simulate import _closed_loop
+    from jaxctrl.closed_loop import vector_field as _closed_loop
 
     scn = jax.tree_util.tree_map(lambda x: x[0], obj.scenarios)
     ctrl = obj.controller_for(obj.decode(obj.z0))

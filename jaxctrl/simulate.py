@@ -12,7 +12,7 @@ each block of `save_every` steps). Engine
 same numbers; tested). Adaptive solvers (Tsit5, Dopri5, Dopri8, Bosh3) use `diffeqsolve` with a
 PID step-size controller and save on the same grid.
 
-The closed loop evaluates the plant's model terms once per vector-field evaluation
+The closed loop (`jaxctrl.closed_loop`) evaluates the plant's model terms once per evaluation
 (`AbstractManipulator.at_state`: D(q), C(q, qd) qd, G(q), F(qd)) and hands them to the
 controller wherever its nominal model is the plant itself. The CPU fast paths
 (`jaxctrl.fast_paths`, one switch: `fast_paths=`) are the functions of
@@ -34,7 +34,6 @@ Example:
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from typing import Callable, Optional
 
@@ -45,6 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
+from . import closed_loop
 from . import fast_paths as _fast_paths
 from ._compile import filter_jit
 from ._custom_types import Array
@@ -54,8 +54,7 @@ from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
 from .plants import AbstractManipulator
-from .plants._base import (AtState, evaluated, mass_matrix_is_bad, mass_matrix_message,
-                           same_module)
+from .plants._base import mass_matrix_is_bad, mass_matrix_message, same_module
 from .scenarios import Scenario
 
 STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
@@ -116,66 +115,6 @@ class _Options:
     autodiff: str = "reverse"
     fast_paths: _fast_paths.FastPaths = _fast_paths.FastPaths()
     batched: bool = False
-
-
-def _evaluated(scenario, measurement):
-    """The plant with its model terms evaluated once at the measured state (a manipulator's
-    `at_state`), or the plant itself."""
-    plant = scenario.plant
-    if not isinstance(plant, AbstractManipulator):
-        return plant
-    return plant.at_state(measurement.q, measurement.qd)
-
-
-def _controller_context(plant):
-    """The context the controller runs in: the plant's evaluated terms given to every model
-    of the controller that is the plant (`plants.model_terms`)."""
-    return evaluated(plant) if isinstance(plant, AtState) else contextlib.nullcontext()
-
-
-def _closed_loop(t, y, args):
-    scenario, controller = args
-    plant_state, ctrl_state = y
-    m = Measurement(*scenario.plant.measure(plant_state))
-    plant = _evaluated(scenario, m)
-    ref = scenario.reference(t)
-    tau_d = scenario.disturbance(t, plant.n_dof)
-    with _controller_context(plant):
-        entries = _torque_entries(plant, controller, t, m, ref, ctrl_state)
-        if entries is not None:
-            # joint by joint from the controller's torque to qdd (`kernels.entry_wise`)
-            tau, d_ctrl = entries
-            qdd = plant.forward_dynamics_entries([tau[i] + tau_d[i] for i in range(len(tau))])
-            _, qd = plant_state  # a rigid arm's state, as in `AbstractManipulator.dynamics`
-            return (qd, qdd), d_ctrl
-        tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
-    d_plant = plant.dynamics(t, plant_state, tau + tau_d)
-    return d_plant, d_ctrl
-
-
-def _torque_entries(plant, controller, t, m, ref, ctrl_state):
-    """The controller's torque as per-joint values where the loop can go entry-wise: a rigid
-    arm evaluated with D as entries, the "entry_arithmetic" path on, and a law that has the
-    form (`torque_entries_and_derivative`); else None."""
-    if not (isinstance(plant, AtState) and isinstance(plant.D, _fast_paths.kernels.Small)
-            and _fast_paths.kernels.entry_wise(plant.n_dof)):
-        return None
-    return controller.torque_entries_and_derivative(t, m, ref, ctrl_state)
-
-
-def _sample(t, y, args):
-    """Signals recorded at one saved time."""
-    scenario, controller = args
-    plant_state, ctrl_state = y
-    m = Measurement(*scenario.plant.measure(plant_state))
-    ref = scenario.reference(t)
-    with _controller_context(_evaluated(scenario, m)):
-        tau = controller(t, m, ref, ctrl_state)
-        outputs = controller.outputs(t, m, ref, ctrl_state)
-    return dict(
-        q=m.q, qd=m.qd, q_ref=ref.q, qd_ref=ref.qd, tau=tau,
-        tau_d=scenario.disturbance(t, scenario.n_dof), outputs=outputs,
-    )
 
 
 def _all_finite(tree):
@@ -270,9 +209,9 @@ def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
     layout = EntryLayout.of(y0) if fast.entry_state else None
     if layout is not None:
         y0 = layout.split(y0)
-        vector_field = lambda t, y, args: layout.split(_closed_loop(t, layout.join(y), args))  # noqa: E731
+        vector_field = lambda t, y, args: layout.split(closed_loop.vector_field(t, layout.join(y), args))  # noqa: E731
     else:
-        vector_field = _closed_loop
+        vector_field = closed_loop.vector_field
     term = diffrax.ODETerm(vector_field)
     args = (scenario, controller)
     solver = make_solver(options.solver, options.autodiff, fast)
@@ -295,7 +234,7 @@ def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
         ys, failed, stats = _diffeqsolve_rollout(term, solver, y0, args, ts, dt, options)
     if layout is not None:
         ys = jax.vmap(layout.join)(ys)
-    signals = jax.vmap(lambda t, y: _sample(t, y, args))(ts, ys)
+    signals = jax.vmap(lambda t, y: closed_loop.sample(t, y, args))(ts, ys)
     bounded = (jnp.max(jnp.abs(signals["q"])) <= options.divergence_bound) & (
         jnp.max(jnp.abs(signals["qd"])) <= options.divergence_bound)
     finite = _all_finite(ys) & _all_finite(signals["tau"]) & bounded

@@ -75,7 +75,7 @@ def test_planar_chains_of_any_length_equal_their_lagrangian(n):
 def test_closed_form_arms_do_not_differentiate_at_run_time():
     """The closed-loop vector field of the closed-form arms is small and holds no derivative
     machinery; the autodiff reference's is several times larger."""
-    from jaxctrl.simulate import _closed_loop
+    from jaxctrl.closed_loop import vector_field as _closed_loop
 
     def count(jaxpr):  # equations, through nested jaxprs (jit calls, control flow)
         inner = [v.jaxpr for e in jaxpr.eqns for v in e.params.values()

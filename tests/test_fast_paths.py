@@ -14,7 +14,8 @@ import pytest
 import jaxctrl
 from jaxctrl import fast_paths, tune
 from jaxctrl.fast_paths import FastPaths, kernels, trig
-from jaxctrl.simulate import _closed_loop, share_plant
+from jaxctrl.closed_loop import vector_field as _closed_loop
+from jaxctrl.simulate import share_plant
 
 PLAIN = FastPaths.plain()
 FAST = FastPaths()

@@ -14,7 +14,7 @@ on:
 | `select_assembly`      | `kernels.vector`/`matrix` by selects, not stacks, and a solve's    | `kernels.py`      |
 |                        | result joined by one minor-axis concatenate (batched only)         |                   |
 | `entry_state`          | a batched rollout's state carried as one array per entry           | `entries.py`      |
-| `entry_arithmetic`     | the controller's torque and the plant's qdd joint by joint, as     | `simulate.py`,    |
+| `entry_arithmetic`     | the controller's torque and the plant's qdd joint by joint, as     | `closed_loop.py`, |
 |                        | lists of per-joint arrays (n <= 2)                                 | `controllers/`    |
 | `unrolled_stages`      | Runge-Kutta stages laid out at trace time (`UnrolledERK`)          | `unrolled_erk.py` |
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
