@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import jaxctrl
+from conftest import representative
 from jaxctrl.networks import RBFLayer
 
 # controller: (scenario, t1, bound on max |e| over the last 20 % [rad or m]) at default gains
@@ -44,7 +45,10 @@ def _tail(x, fraction=0.2):
     return float(x[int((1 - fraction) * len(x)):].max())
 
 
-@pytest.mark.parametrize("name", list(CASES))
+# one law of each surface in the default suite, NN and NN + observer alternating; the other six
+# with the slow checks
+@pytest.mark.parametrize("name", representative(list(CASES), (
+    "nnsmc", "nnibsmc", "nnbtsmc", "nnaobsmc", "nnaotsmc", "nnaoibtsmc")))
 def test_tracks_and_fails_with_flipped_sign(name):
     scenario_name, t1, bound = CASES[name]
     scn = jaxctrl.scenarios.make(scenario_name, t1=t1)

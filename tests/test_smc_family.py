@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import jaxctrl
+from conftest import representative
 from jaxctrl.controllers import sig_power, surfaces, switch
 
 # controller: (scenario, overrides, bound on max |e| over the last 20 % of the horizon [rad or m])
@@ -31,7 +32,10 @@ def _tail_error(traj):
     return float(e[int(0.8 * len(e)):].max())
 
 
-@pytest.mark.parametrize("name", list(CASES))
+# the OTDIRM laws of Ch 4 and Ch 5 alternate between the default suite and the slow checks;
+# both two-link laws stay (the tuned defaults' bounds)
+@pytest.mark.parametrize("name", representative(list(CASES), (
+    "smc", "ibsmc", "btsmc", "smcb", "pidsmcb")))
 def test_tracks_on_thesis_scenario_and_fails_with_flipped_sign(name):
     scenario_name, overrides, bound = CASES[name]
     scn = jaxctrl.scenarios.make(scenario_name, **overrides)

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import jaxctrl
+from conftest import representative
 from jaxctrl.disturbances import SinusoidalDisturbance
 
 
@@ -91,9 +92,14 @@ def _check_jit_vmap_grad(name, **simulate_options):
     assert any(np.any(np.asarray(g) != 0) for g in grads)
 
 
-# Every controller's law, as written, under the three transformations: Euler steps of the
-# plain path keep the 20 reverse-mode compilations short enough for the default suite.
-@pytest.mark.parametrize("name", _ALL)
+# Every controller's law, as written, under the three transformations, on Euler steps of the
+# plain path. The default suite runs one law of each kind (PD/PID, boundary layer, PID
+# surface, terminal, integral terminal, NN, NN + observer); the other 14 run with the slow
+# checks (each is a ~9 s reverse-mode compilation; the suite's 15 minutes)
+_DEFAULT_SUITE = ("pd", "pid", "smcb", "pidsmcb", "btsmc", "ibtsmc", "nnbsmc", "nnaoibtsmc")
+
+
+@pytest.mark.parametrize("name", representative(_ALL, _DEFAULT_SUITE))
 def test_every_controller_jit_vmap_grad_on_its_scenario(name):
     _check_jit_vmap_grad(name, solver="euler", fast_paths=False)
 
