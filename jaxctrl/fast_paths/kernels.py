@@ -177,15 +177,6 @@ def rmatvec(A, x):
     return jnp.sum(A * x[:, None], axis=0)
 
 
-def _materialised(entries):
-    """The entries broadcast to one shape and (with "small_linalg") computed once each, as
-    their own contiguous arrays, before anything assembles or reads them: an
-    `optimization_barrier`, without which XLA fuses every entry's arithmetic into each
-    element of the assembled array and computes all of them for every element."""
-    entries = jnp.broadcast_arrays(*entries)
-    return list(lax.optimization_barrier(tuple(entries))) if _on("small_linalg") else entries
-
-
 @jax.tree_util.register_pytree_node_class
 class Small:
     """A small matrix kept as its entries (rows of same-shaped arrays), for the kernels:
@@ -222,7 +213,9 @@ def entries(rows):
     rows = [list(row) for row in rows]
     if not _on("small_linalg") or len(rows) * len(rows[0]) > ASSEMBLE_MAX:
         return jnp.stack([jnp.stack(row) for row in rows])
-    flat = _materialised([e for row in rows for e in row])
+    # no optimization_barrier: XLA's CPU pipeline removes it before fusion (the compiled
+    # rollouts were identical with and without it, benchmarks/README.md run 18)
+    flat = jnp.broadcast_arrays(*[e for row in rows for e in row])
     n = len(rows[0])
     return Small([flat[i:i + n] for i in range(0, len(flat), n)])
 
