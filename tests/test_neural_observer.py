@@ -45,10 +45,9 @@ def _tail(x, fraction=0.2):
     return float(x[int((1 - fraction) * len(x)):].max())
 
 
-# one law of each surface in the default suite, NN and NN + observer alternating; the other six
-# with the slow checks
-@pytest.mark.parametrize("name", representative(list(CASES), (
-    "nnsmc", "nnibsmc", "nnbtsmc", "nnaobsmc", "nnaotsmc", "nnaoibtsmc")))
+# in the default suite one NN law and two observer laws (Ch 4 and Ch 5); the other nine with
+# the slow checks (each ~12 s; the suite's 15 minutes)
+@pytest.mark.parametrize("name", representative(list(CASES), ("nnsmc", "nnaobsmc", "nnaoibtsmc")))
 def test_tracks_and_fails_with_flipped_sign(name):
     scenario_name, t1, bound = CASES[name]
     scn = jaxctrl.scenarios.make(scenario_name, t1=t1)

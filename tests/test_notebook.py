@@ -23,15 +23,17 @@ def test_tour_notebook_runs(monkeypatch):
     assert "status 0" in _execute("01_simulate.ipynb", monkeypatch, 600, JAXCTRL_NOTEBOOK_T1="1.5")
 
 
-@pytest.mark.slow  # ~55 s; the tour and chapter 2 stay in the default suite
+@pytest.mark.slow  # ~55 s; the tour notebook stays in the default suite
 def test_gain_scheduling_notebook_runs(monkeypatch):
     outputs = _execute("06_gain_scheduling.ipynb", monkeypatch, 900, JAXCTRL_NOTEBOOK_SMALL="1")
     assert "J_ANFIS" in outputs and "| Columns |" in outputs and "status 0" in outputs
 
 
-# chapters 3, 4 and 5 run with the slow checks (the default suite's 15 minutes)
+# the chapter notebooks run with the slow checks (the default suite's 15 minutes); the tour
+# notebook above stays in the default suite
 @pytest.mark.parametrize("chapter, expected", [
-    (2, "J rises with the disturbance"), pytest.param(3, "3.5.1", marks=pytest.mark.slow),
+    pytest.param(2, "J rises with the disturbance", marks=pytest.mark.slow),
+    pytest.param(3, "3.5.1", marks=pytest.mark.slow),
     pytest.param(4, "4.8.3", marks=pytest.mark.slow),
     pytest.param(5, "(5.77)", marks=pytest.mark.slow)])
 def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):

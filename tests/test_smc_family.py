@@ -32,10 +32,9 @@ def _tail_error(traj):
     return float(e[int(0.8 * len(e)):].max())
 
 
-# the OTDIRM laws of Ch 4 and Ch 5 alternate between the default suite and the slow checks;
-# both two-link laws stay (the tuned defaults' bounds)
-@pytest.mark.parametrize("name", representative(list(CASES), (
-    "smc", "ibsmc", "btsmc", "smcb", "pidsmcb")))
+# in the default suite one OTDIRM law of Ch 4, one of Ch 5 and one two-link law; the others
+# with the slow checks
+@pytest.mark.parametrize("name", representative(list(CASES), ("smc", "btsmc", "pidsmcb")))
 def test_tracks_on_thesis_scenario_and_fails_with_flipped_sign(name):
     scenario_name, overrides, bound = CASES[name]
     scn = jaxctrl.scenarios.make(scenario_name, **overrides)

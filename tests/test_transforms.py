@@ -93,10 +93,10 @@ def _check_jit_vmap_grad(name, **simulate_options):
 
 
 # Every controller's law, as written, under the three transformations, on Euler steps of the
-# plain path. The default suite runs one law of each kind (PD/PID, boundary layer, PID
-# surface, terminal, integral terminal, NN, NN + observer); the other 14 run with the slow
-# checks (each is a ~9 s reverse-mode compilation; the suite's 15 minutes)
-_DEFAULT_SUITE = ("pd", "pid", "smcb", "pidsmcb", "btsmc", "ibtsmc", "nnbsmc", "nnaoibtsmc")
+# plain path. The default suite runs one law of each kind (computed torque, PID sliding
+# surface with an integral, integral terminal, NN, NN + observer); the other 17 run with the
+# slow checks (each is a ~9 s reverse-mode compilation; the suite's 15 minutes)
+_DEFAULT_SUITE = ("pd", "pidsmcb", "ibtsmc", "nnbsmc", "nnaoibtsmc")
 
 
 @pytest.mark.parametrize("name", representative(_ALL, _DEFAULT_SUITE))
