@@ -31,11 +31,9 @@ def test_gain_scheduling_notebook_runs(monkeypatch):
 
 # the chapter notebooks run with the slow checks (the default suite's 15 minutes); the tour
 # notebook above stays in the default suite
+@pytest.mark.slow
 @pytest.mark.parametrize("chapter, expected", [
-    pytest.param(2, "J rises with the disturbance", marks=pytest.mark.slow),
-    pytest.param(3, "3.5.1", marks=pytest.mark.slow),
-    pytest.param(4, "4.8.3", marks=pytest.mark.slow),
-    pytest.param(5, "(5.77)", marks=pytest.mark.slow)])
+    (2, "J rises with the disturbance"), (3, "3.5.1"), (4, "4.8.3"), (5, "(5.77)")])
 def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):
     outputs = _execute(f"0{chapter}_chapter{chapter}.ipynb", monkeypatch, 900,
                        JAXCTRL_NOTEBOOK_SMALL="1", JAXCTRL_NOTEBOOK_OUT=str(tmp_path))
