@@ -1,0 +1,161 @@
+"""Arms from URDF (`plants.from_urdf`): the recursive algorithms against Pinocchio on the arms of
+example-robot-data, the identities of the physics, and the errors a bad file gets."""
+
+import importlib.metadata
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl.disturbances import perturb_parameters
+
+pin = pytest.importorskip("pinocchio")
+ROBOTS = Path(importlib.metadata.distribution("example-robot-data").locate_file(
+    "cmeel.prefix/share/example-robot-data/robots"))
+ARMS = {
+    "panda": "panda_description/urdf/panda.urdf",  # 7 + 2 prismatic fingers, one a mimic
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",  # continuous joints
+    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
+}
+
+
+def _pinocchio_q(model, q):
+    """Pinocchio's configuration of joint angles q: a continuous joint is (cos, sin)."""
+    qp = pin.neutral(model)
+    for joint in model.joints[1:]:
+        if joint.nq == 2:
+            qp[joint.idx_q:joint.idx_q + 2] = [np.cos(q[joint.idx_v]), np.sin(q[joint.idx_v])]
+        else:
+            qp[joint.idx_q] = q[joint.idx_v]
+    return qp
+
+
+@pytest.fixture(scope="module", params=list(ARMS))
+def arm_and_model(request):
+    """(name, path, the arm, Pinocchio's model of the same file)."""
+    path = str(ROBOTS / ARMS[request.param])
+    return request.param, path, jaxctrl.plants.from_urdf(path), pin.buildModelFromUrdf(path)
+
+
+def _states(n, count=3, seed=0):
+    rng = np.random.default_rng(seed)
+    return [(rng.uniform(-1.5, 1.5, n), rng.normal(size=n), rng.normal(size=n)) for _ in range(count)]
+
+
+def _close(a, b, rtol=1e-10):
+    a, b = np.asarray(a), np.asarray(b)
+    np.testing.assert_allclose(a, b, rtol=0, atol=rtol * max(1.0, float(np.max(np.abs(b)))))
+
+
+def _evaluated(arm, frictionless):
+    """One compiled function of (q, qd, qdd, tau): everything the tests compare."""
+    @jax.jit
+    def evaluate(q, qd, qdd, tau):
+        return dict(D=arm.mass_matrix(q), tau=arm.inverse_dynamics(q, qd, qdd), G=arm.gravity(q),
+                    C=arm.coriolis(q, qd), Cqd=arm.coriolis_torque(q, qd),
+                    qdd=frictionless.forward_dynamics(q, qd, tau))
+    return evaluate
+
+
+def test_dynamics_equal_pinocchio(arm_and_model):
+    _, path, arm, model = arm_and_model
+    evaluate = _evaluated(arm, jaxctrl.plants.from_urdf(path, friction=False))
+    data = model.createData()
+    assert arm.n_dof == model.nv
+    assert list(arm.joint_names) == list(model.names[1:])
+    for q, qd, qdd in _states(arm.n_dof):
+        tau = np.random.default_rng(1).normal(size=arm.n_dof)
+        got = evaluate(*(jnp.asarray(x) for x in (q, qd, qdd, tau)))
+        qp = _pinocchio_q(model, q)
+        M = pin.crba(model, data, qp)
+        _close(got["D"], np.triu(M) + np.triu(M, 1).T)
+        _close(got["tau"], pin.rnea(model, data, qp, qd, qdd))
+        _close(got["G"], pin.computeGeneralizedGravity(model, data, qp))
+        _close(got["C"], pin.computeCoriolisMatrix(model, data, qp, qd))
+        # the torque route (RNEA without gravity) and the matrix route (Christoffel) agree
+        _close(got["Cqd"], np.asarray(got["C"]) @ qd)
+        _close(got["qdd"], pin.aba(model, data, qp, qd, tau), rtol=1e-8)
+
+
+def test_limits_friction_and_fixed_links(arm_and_model):
+    name, _, arm, model = arm_and_model
+    if name != "panda":
+        pytest.skip("the Panda's file has every kind of entry")
+    np.testing.assert_allclose(arm.effort_limits, model.effortLimit)
+    np.testing.assert_allclose(arm.velocity_limits, model.velocityLimit)
+    np.testing.assert_allclose(arm.position_limits[:, 0], model.lowerPositionLimit)
+    np.testing.assert_allclose(arm.position_limits[:, 1], model.upperPositionLimit)
+    np.testing.assert_allclose(arm.joint_friction.viscous, model.damping)
+    # the fixed hand and its frames are merged into link 7: every link's mass is counted once
+    assert float(jnp.sum(arm.masses)) == pytest.approx(
+        sum(model.inertias[i].mass for i in range(1, model.njoints)))
+
+
+def test_physics_identities(arm_and_model):
+    _, path, _, _ = arm_and_model
+    arm = jaxctrl.plants.from_urdf(path, friction=False)
+
+    @jax.jit
+    def identities(q, qd, tau):
+        D_dot = jax.jvp(arm.mass_matrix, (q,), (qd,))[1]
+        qdd = arm.forward_dynamics(q, qd, tau)
+        dE = jax.jvp(arm.energy, (q, qd), (qd, qdd))[1]
+        return arm.mass_matrix(q), D_dot - 2 * arm.coriolis(q, qd), dE
+
+    for q, qd, _ in _states(arm.n_dof, count=2, seed=3):
+        tau = np.random.default_rng(2).normal(size=arm.n_dof)
+        D, N, dE = (np.asarray(x) for x in identities(jnp.asarray(q), jnp.asarray(qd), jnp.asarray(tau)))
+        np.testing.assert_allclose(D, D.T, atol=1e-12)
+        assert np.linalg.eigvalsh(D).min() > 0
+        np.testing.assert_allclose(N, -N.T, atol=1e-10 * max(1.0, np.abs(N).max()))
+        # power balance without friction: dE/dt = qd . tau along the forward dynamics
+        np.testing.assert_allclose(float(dE), float(qd @ tau), rtol=1e-8, atol=1e-9)
+
+
+def test_text_source_sub_chain_and_errors():
+    text = (ROBOTS / ARMS["panda"]).read_text()
+    arm = jaxctrl.plants.from_urdf(text)
+    assert arm.n_dof == 9
+    chain = jaxctrl.plants.from_urdf(text, tip="panda_link7")
+    assert chain.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
+    with pytest.raises(ValueError, match="'tip' names no link"):
+        jaxctrl.plants.from_urdf(text, tip="no_such_link")
+    floating = text.replace('name="panda_joint1" type="revolute"', 'name="panda_joint1" type="floating"')
+    with pytest.raises(ValueError, match="panda_joint1.*floating base"):
+        jaxctrl.plants.from_urdf(floating)
+    planar = text.replace('name="panda_joint3" type="revolute"', 'name="panda_joint3" type="planar"')
+    with pytest.raises(ValueError, match="panda_joint3.*'planar'"):
+        jaxctrl.plants.from_urdf(planar)
+    with pytest.raises(ValueError, match="'source' must be a path"):
+        jaxctrl.plants.from_urdf("no/such/arm.urdf")
+    with pytest.raises(ValueError, match="'gravity' must be a 3-vector"):
+        jaxctrl.plants.from_urdf(text, gravity=(0.0, -9.81))
+
+
+def test_jit_vmap_grad_and_perturbed_parameters():
+    arm = jaxctrl.plants.from_urdf(str(ROBOTS / ARMS["ur5"]))
+    n = arm.n_dof
+    qs = jnp.asarray(np.random.default_rng(4).uniform(-1, 1, (3, n)))
+    qd, tau = jnp.ones(n), jnp.zeros(n)
+    fd = jax.jit(jax.vmap(lambda q: arm.forward_dynamics(q, qd, tau)))
+    for q, qdd in zip(qs, fd(qs)):
+        _close(qdd, arm.forward_dynamics(q, qd, tau))
+
+    def speed(masses):  # a scalar of the forward dynamics, as a function of the masses
+        heavier = eqx.tree_at(lambda a: a.masses, arm, masses)
+        return jnp.sum(heavier.forward_dynamics(qs[0], qd, tau) ** 2)
+
+    grad = jax.jit(jax.grad(speed))(arm.masses)
+    eps, speed = 1e-6, jax.jit(speed)
+    fd_grad = (speed(arm.masses.at[1].add(eps)) - speed(arm.masses.at[1].add(-eps))) / (2 * eps)
+    np.testing.assert_allclose(float(grad[1]), float(fd_grad), rtol=1e-5)
+    keys = jax.random.split(jax.random.key(0), 4)
+    Ds = jax.jit(jax.vmap(lambda k: perturb_parameters(arm, k, 0.1).mass_matrix(qs[0])))(keys)
+    assert Ds.shape == (4, n, n) and float(jnp.std(Ds[:, 0, 0])) > 0
+    for D in np.asarray(Ds):
+        np.testing.assert_allclose(D, D.T, atol=1e-12)
