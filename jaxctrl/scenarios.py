@@ -13,6 +13,13 @@ takes seconds; `make(name, t1=30.0, dt=1e-4)` gives the thesis's grid.
 | otdirm_ch4       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0           | 5, 1e-4    |
 | otdirm_ch5       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0 (reading 15)| 5, 1e-4    |
 | two_link_lab     | two_link_lab        | [sin t, cos t]         | [.5, .55] sin 5t               | [0, 1], [1, 0]            | 5, 1e-3    |
+| joint_tracking   | any arm (`plant=`)  | sinusoids in the limits| 10 % of each effort limit at 1 s| q_d(0), 0                | 5, 1e-3    |
+
+`joint_tracking` fits any arm (`make("joint_tracking", plant=jaxctrl.plants.robot("panda"))`):
+per joint q_d = middle of the position range + a sin(t + phase), a = a quarter of the range, at
+most 0.5 rad (or m) and half the velocity limit; phases alternate sin, cos; the torque is
+saturated at the URDF's effort limits (`torque_limit=False`: unsaturated); the step is a
+percentage of each joint's effort limit.
 
 Choices the thesis leaves open (readings 10 and 15, docs/thesis-readings.md): the single link's maximum
 operating torque (1 N m here) and its unit-step reference; the 2-DOF arm's reference and initial
@@ -166,6 +173,46 @@ def _two_link_lab():
                 q0=[0.0, 1.0], qd0=[1.0, 0.0], t1=5.0, dt=1e-3)
 
 
+def _joint_tracking(plant=None):
+    """Any arm within its limits (`plants.from_urdf`): per joint a sinusoid of 1 rad/s about the
+    middle of the position range, its amplitude a quarter of the range, at most 0.5 (rad or m)
+    and at most half the velocity limit; a 10 % step of the effort limit from 1 s; the torque
+    saturated at the effort limits."""
+    if plant is None:
+        raise ValueError("scenario 'joint_tracking': parameter 'plant' is required (an arm, e.g. "
+                         "jaxctrl.plants.from_urdf(path) or jaxctrl.plants.robot('panda'), or a "
+                         f"plant name from {_plants.names()})")
+    if isinstance(plant, str):
+        plant = _plants.make(plant)
+    if not isinstance(plant, _plants.AbstractManipulator):
+        raise ValueError("scenario 'joint_tracking': parameter 'plant' must be a manipulator, got "
+                         f"{plant!r}")
+    n = plant.n_dof
+    nan = np.full(n, np.nan)
+    lower, upper = np.asarray(getattr(plant, "position_limits", np.stack([nan, nan], 1)),
+                              dtype=float).T
+    velocity = np.asarray(getattr(plant, "velocity_limits", nan), dtype=float)
+    effort = np.asarray(getattr(plant, "effort_limits", nan), dtype=float)
+    limited = np.isfinite(lower) & np.isfinite(upper)
+    centre = np.where(limited, 0.5 * (lower + upper), 0.0)
+    amplitude = np.where(limited, 0.25 * (upper - lower), _TRACKING_AMPLITUDE)
+    amplitude = np.minimum(amplitude, _TRACKING_AMPLITUDE)
+    amplitude = np.where(np.isfinite(velocity),
+                         np.minimum(amplitude, 0.5 * velocity / _TRACKING_OMEGA), amplitude)
+    phases = np.where(np.arange(n) % 2 == 0, 0.0, np.pi / 2)  # sin, cos, sin, ... as in §4.5
+    reference = Sinusoids(amplitude[:, None], np.full((n, 1), _TRACKING_OMEGA), phases[:, None],
+                          offsets=centre)
+    effort = np.where(np.isfinite(effort), effort, 0.0)
+    spec = dict(plant=plant, reference=reference, q0=centre + amplitude * np.sin(phases),
+                qd0=np.zeros(n), t1=5.0, dt=1e-3, step_percent=10.0, step_of=effort,
+                max_torque=float(effort.max()) if effort.any() else None)
+    if np.all(effort > 0):
+        spec["torque_limit"] = effort
+    return spec
+
+
+_TRACKING_AMPLITUDE, _TRACKING_OMEGA = 0.5, 1.0
+
 _REGISTRY: dict[str, Callable[[], dict]] = {
     "single_link_ch2": _single_link_ch2,
     "two_link_ch3": _two_link_ch3,
@@ -174,6 +221,7 @@ _REGISTRY: dict[str, Callable[[], dict]] = {
     "otdirm_ch4": lambda: _otdirm([0.9, 0.1, 0.1], [0.0, 0.0, 0.0]),
     "otdirm_ch5": lambda: _otdirm([0.9, 0.1, 0.1], [0.0, 0.0, 0.0]),
     "two_link_lab": _two_link_lab,
+    "joint_tracking": _joint_tracking,
 }
 
 _OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0", "qd0",
@@ -181,6 +229,10 @@ _OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0"
               "noise", "noise_seed")
 _SAMPLING = ("sample_rate", "quantisation", "torque_limit", "noise")
 _STEP_T = 1.0  # s, onset of the step disturbances
+
+
+def _step_scenarios():
+    return [k for k in names() if k == "joint_tracking" or "step_percent" in _REGISTRY[k]()]
 
 
 def names() -> list[str]:
@@ -193,7 +245,12 @@ def make(name: str, **overrides) -> Scenario:
     if name not in _REGISTRY:
         raise ValueError(f"unknown scenario {name!r}; valid scenarios are {names()}")
     check_unknown(f"scenario {name!r}", overrides, _OVERRIDES)
-    spec = _REGISTRY[name]()
+    spec = (_joint_tracking(overrides.get("plant")) if name == "joint_tracking"
+            else _REGISTRY[name]())
+    if "torque_limit" in spec and "torque_limit" not in overrides:
+        overrides = dict(overrides, torque_limit=spec["torque_limit"])
+    elif overrides.get("torque_limit") is False:
+        overrides = dict(overrides, torque_limit=None)
     spec.update({k: v for k, v in overrides.items() if k != "plant_params"})
     plant_params = dict(spec.get("plant_params", {}))
     plant_params.update(overrides.get("plant_params", {}))
@@ -215,12 +272,13 @@ def make(name: str, **overrides) -> Scenario:
         disturbance = as_disturbance(overrides["disturbance"])
     elif "step_percent" in spec:
         percent = spec.get("disturbance_percent", spec["step_percent"])
-        disturbance = StepDisturbance.percent_of_max(percent, max_torque, n, t_step=_STEP_T)
+        disturbance = StepDisturbance.percent_of_max(percent, spec.get("step_of", max_torque), n,
+                                                     t_step=_STEP_T)
     else:
         disturbance = spec["disturbance"]
     if "disturbance_percent" in overrides and "step_percent" not in spec:
         raise ValueError(f"scenario {name!r}: 'disturbance_percent' applies only to the step "
-                         f"scenarios {[k for k in names() if 'step_percent' in _REGISTRY[k]()]}")
+                         f"scenarios {_step_scenarios()}")
 
     def vec(label, value):
         arr = jnp.asarray(value, dtype=float)

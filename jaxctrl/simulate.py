@@ -199,7 +199,7 @@ def _simulate(scenario: Scenario, controller: AbstractController, options: _Opti
     bad_mass_matrix = mass_matrix_is_bad(scenario.plant, scenario.q0)
     if bad_mass_matrix is not None:  # traced parameters: checked when the rollout runs
         y0 = eqx.error_if(y0, bad_mass_matrix, mass_matrix_message(scenario.plant))
-    fast = options.fast_paths.for_rollout(options.batched)
+    fast = options.fast_paths.for_rollout(options.batched, scenario.n_dof)
     with _fast_paths.kernels.active(fast):  # the kernels' fast forms for this trace
         return _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves)
 

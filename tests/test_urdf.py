@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import jaxctrl
+from conftest import representative
 from jaxctrl.disturbances import perturb_parameters
 
 pin = pytest.importorskip("pinocchio")
@@ -35,7 +36,7 @@ def _pinocchio_q(model, q):
     return qp
 
 
-@pytest.fixture(scope="module", params=list(ARMS))
+@pytest.fixture(scope="module", params=representative(list(ARMS), ("panda", "ur5", "kinova")))
 def arm_and_model(request):
     """(name, path, the arm, Pinocchio's model of the same file)."""
     path = str(ROBOTS / ARMS[request.param])

@@ -98,6 +98,32 @@ def add_gain_set_argument(parser):
                         "scenarios), thesis (as printed) or generic")
 
 
+def add_urdf_argument(parser):
+    parser.add_argument("--urdf", default=None, metavar="FILE",
+                        help="an arm from its URDF file (or a robot of example-robot-data by "
+                             "name: panda, ur5, ...); the scenario is then joint_tracking")
+
+
+def scenario_for(args, default: str, usage_error):
+    """(scenario name, overrides) of --scenario and --urdf: an arm of --urdf goes with the
+    joint_tracking scenario (the default then)."""
+    name = args.scenario or ("joint_tracking" if args.urdf else default)
+    if args.urdf is None:
+        return name, {}
+    if name != "joint_tracking":
+        raise usage_error(f"--urdf goes with --scenario joint_tracking, got --scenario {name}")
+    import os
+
+    from .. import plants
+
+    if not os.path.isfile(args.urdf) and args.urdf not in plants.ROBOTS:
+        raise usage_error(f"--urdf: no such file {args.urdf!r} (nor a robot name of "
+                          f"{sorted(plants.ROBOTS)})")
+    arm = (plants.from_urdf(args.urdf) if os.path.isfile(args.urdf)
+           else plants.robot(args.urdf))
+    return name, {"plant": arm}
+
+
 def _build_parser():
     from .. import controllers, scenarios
     from .._solvers import solver_names
@@ -112,8 +138,10 @@ def _build_parser():
     lst = sub.add_parser("list", help="list plants, scenarios or controllers")
     lst.add_argument("what", choices=["plants", "scenarios", "controllers"])
     sim = sub.add_parser("simulate", help="simulate a controller on a thesis scenario")
-    sim.add_argument("--scenario", default="two_link_ch3", choices=scenarios.names(), metavar="NAME",
-                     help=f"one of {', '.join(scenarios.names())} (default two_link_ch3)")
+    sim.add_argument("--scenario", default=None, choices=scenarios.names(), metavar="NAME",
+                     help=f"one of {', '.join(scenarios.names())} (default two_link_ch3; "
+                          "joint_tracking with --urdf)")
+    add_urdf_argument(sim)
     sim.add_argument("--controller", default="pidsmcb", choices=controllers.names(), metavar="NAME",
                      help=f"one of {', '.join(controllers.names())} (default pidsmcb)")
     sim.add_argument("--gain", action="append", metavar="K=V", help="override a gain, e.g. Kp=500 or Kp=500,300")
@@ -125,13 +153,17 @@ def _build_parser():
     sim.add_argument("--save-every", type=int, default=1, metavar="K", help="record every K-th step")
     sim.add_argument("--out", default="results/simulate", metavar="DIR", help="output folder")
     cmp_ = sub.add_parser("compare", help="compare controllers with the thesis's measures and tables")
-    cmp_.add_argument("--scenario", default="otdirm_ch4", choices=scenarios.names(), metavar="NAME",
-                      help=f"one of {', '.join(scenarios.names())} (default otdirm_ch4)")
+    cmp_.add_argument("--scenario", default=None, choices=scenarios.names(), metavar="NAME",
+                      help=f"one of {', '.join(scenarios.names())} (default otdirm_ch4; "
+                           "joint_tracking with --urdf)")
+    add_urdf_argument(cmp_)
     cmp_.add_argument("--controllers", default="bsmc,nnbsmc,nnaobsmc", metavar="A,B,...",
                       help="comma-separated controller names (default bsmc,nnbsmc,nnaobsmc)")
-    cmp_.add_argument("--t1", type=float, default=30.0, help="final time [s] (thesis: 30)")
-    cmp_.add_argument("--dt", type=float, default=1e-4, help="step [s] (thesis: 1e-4)")
-    cmp_.add_argument("--substeps", type=int, default=5, metavar="K",
+    cmp_.add_argument("--t1", type=float, default=None,
+                      help="final time [s] (thesis: 30; with --urdf: 5)")
+    cmp_.add_argument("--dt", type=float, default=None,
+                      help="step [s] (thesis: 1e-4; with --urdf: 1e-3)")
+    cmp_.add_argument("--substeps", type=int, default=None, metavar="K",
                       help="RK4 steps per sample (default 5: 2e-5 s steps on the 1e-4 s grid)")
     cmp_.add_argument("--out", default="results/compare", metavar="DIR", help="output folder")
     add_gain_set_argument(cmp_)
@@ -228,7 +260,8 @@ def _cmd_simulate(args):
     check.positive("--dt", args.dt)
     check.output_dir("--out", args.out)
     overrides = {k: getattr(args, k) for k in ("t1", "dt") if getattr(args, k) is not None}
-    scenario = scenarios.make(args.scenario, **overrides)
+    args.scenario, arm = scenario_for(args, "two_link_ch3", _UsageError)
+    scenario = scenarios.make(args.scenario, **overrides, **arm)
     given = _parse_gains(args.gain)
     controller = controllers.make(args.controller, scenario.plant, gains=args.gains, **given)
     gains = {**controllers.defaults(args.controller, scenario.plant, args.gains), **given}
@@ -283,10 +316,15 @@ def _cmd_compare(args):
 
     names = parse_names("--controllers", args.controllers, controllers.names(), "controllers",
                         _UsageError)
+    args.scenario, arm = scenario_for(args, "otdirm_ch4", _UsageError)
+    # the thesis's grid for its scenarios; an arm of --urdf at its scenario's 1e-3 s
+    grid = (5.0, 1e-3, 1) if arm else (30.0, 1e-4, 5)
+    args.t1, args.dt, args.substeps = (given if given is not None else default for given, default
+                                       in zip((args.t1, args.dt, args.substeps), grid))
     check.step_within(args.dt, args.t1)
     check.output_dir("--out", args.out)
     compare.run_comparison(args.scenario, [], t1=args.t1, dt=args.dt, substeps=args.substeps,
-                           gains=args.gains)  # validates before anything compiles
+                           gains=args.gains, **arm)  # validates before anything compiles
     from tqdm import tqdm
 
     bar = tqdm(total=100 * len(names), desc="compare", unit="%", delay=2.0, leave=False,
@@ -300,7 +338,7 @@ def _cmd_compare(args):
     try:
         result = compare.run_comparison(args.scenario, names, t1=args.t1, dt=args.dt,
                                         substeps=args.substeps, progress=progress,
-                                        gains=args.gains)
+                                        gains=args.gains, **arm)
     finally:
         bar.close()
     table = compare.write(result, Path(args.out))

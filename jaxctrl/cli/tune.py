@@ -30,8 +30,12 @@ def add_parser(sub, usage_error):
     from ..tune import COSTS, TUNERS
 
     p = sub.add_parser("tune", help="tune a controller's gains with PSO, GA, Nelder-Mead, gradients")
-    p.add_argument("--scenario", default=DEFAULTS["scenario"], choices=scenarios.names(), metavar="S",
-                   help=f"one of {', '.join(scenarios.names())} (default {DEFAULTS['scenario']})")
+    p.add_argument("--scenario", default=None, choices=scenarios.names(), metavar="S",
+                   help=f"one of {', '.join(scenarios.names())} (default {DEFAULTS['scenario']}; "
+                        "joint_tracking with --urdf)")
+    from . import add_urdf_argument
+
+    add_urdf_argument(p)
     p.add_argument("--controller", default=DEFAULTS["controller"], choices=controllers.names(),
                    metavar="C", help=f"default {DEFAULTS['controller']}")
     p.add_argument("--params", default=None, metavar="a,b,c",
@@ -101,7 +105,10 @@ def build_objective(args, usage_error):
     overrides = {"t1": args.t1 if args.t1 is not None else DEFAULTS["t1"]}
     if args.dt is not None:
         overrides["dt"] = args.dt
-    scenario = scenarios.make(args.scenario, **overrides)
+    from . import scenario_for
+
+    args.scenario, arm = scenario_for(args, DEFAULTS["scenario"], usage_error)
+    scenario = scenarios.make(args.scenario, **overrides, **arm)
     params = args.params
     if params is None:
         params = (DEFAULTS["params"] if args.controller == "pidsmcb"
@@ -182,7 +189,7 @@ def cmd_tune(args, usage_error) -> int:
                                  progress_every=None if args.no_progress else -(-n_iters // 10))
     payload = {name: r.as_dict() for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
-    config = dict(scenario=args.scenario, controller=args.controller, gains=args.gains,
+    config = dict(scenario=args.scenario, urdf=args.urdf, controller=args.controller, gains=args.gains,
                   params=list(objective.params),
                   cost=args.cost, budget=args.budget, seed=args.seed,
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),

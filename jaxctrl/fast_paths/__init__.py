@@ -97,13 +97,24 @@ class FastPaths:
                    tie_last_stage=False,
                    lanes=1, chunk_rows=0, unbatched_single_row=False, xla_options=False)
 
-    def for_rollout(self, batched: bool) -> "FastPaths":
+    def for_rollout(self, batched: bool, n_dof: int = 0) -> "FastPaths":
         """The paths that pay for one rollout: "trig", "select_assembly" and "entry_state"
         only in a batch (for one rollout XLA's scalar sin/cos beats the polynomial, a stack of
-        a few scalars costs nothing, and one array per entry only adds loops)."""
+        a few scalars costs nothing, and one array per entry only adds loops).
+
+        An arm of more than `LARGE_ARM_DOF` joints (a URDF arm: thousands of operations per
+        vector field) runs without "entry_state" and "unrolled_stages": with them XLA compiles
+        four copies of the vector field and, on the arms measured, fused their shared entries
+        into loops that recompute them, 20-60x slower (benchmarks/README.md, run 19)."""
+        paths = self
+        if n_dof > LARGE_ARM_DOF:
+            paths = dataclasses.replace(paths, entry_state=False, unrolled_stages=False)
         if batched:
-            return self
-        return dataclasses.replace(self, trig=False, select_assembly=False, entry_state=False)
+            return paths
+        return dataclasses.replace(paths, trig=False, select_assembly=False, entry_state=False)
+
+
+LARGE_ARM_DOF = 3
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:

@@ -115,6 +115,10 @@ def _small(name: str, size: int, limit: int) -> bool:
 def solve(A, b):
     """x with A x = b, A (n, n), b (n,); by the adjugate for n <= 3 with "small_linalg"."""
     if isinstance(A, Small) and A.shape[0] > SOLVE_MAX:
+        if A.positive_definite:
+            n = A.shape[0]
+            return joined(cholesky_solve_entries([list(r) for r in A.entries],
+                                                 [b[i] for i in range(n)]))
         A = A.array()
     if isinstance(A, Small):
         n = A.shape[0]
@@ -141,6 +145,38 @@ def solve_entries(a, b):
          for i in range(3)]
     det = a[0][0] * c[0][0] + a[0][1] * c[0][1] + a[0][2] * c[0][2]
     return [(c[0][i] * b[0] + c[1][i] * b[1] + c[2][i] * b[2]) / det for i in range(3)]
+
+
+def cholesky_solve_entries(a, b):
+    """x with a x = b for a symmetric positive definite (entries a[i][j], b[i]): a = L L^T
+    by Cholesky, then two triangular solves, all entry by entry; returns [x_i]."""
+    n = len(b)
+    L = [[None] * n for _ in range(n)]
+    inverse = [None] * n  # 1 / L_jj
+    for j in range(n):
+        pivot = a[j][j]
+        for k in range(j):
+            pivot = pivot - L[j][k] * L[j][k]
+        L[j][j] = jnp.sqrt(pivot)
+        inverse[j] = 1.0 / L[j][j]
+        for i in range(j + 1, n):
+            e = a[i][j]
+            for k in range(j):
+                e = e - L[i][k] * L[j][k]
+            L[i][j] = e * inverse[j]
+    y = []
+    for i in range(n):
+        e = b[i]
+        for k in range(i):
+            e = e - L[i][k] * y[k]
+        y.append(e * inverse[i])
+    x = [None] * n
+    for i in reversed(range(n)):
+        e = y[i]
+        for k in range(i + 1, n):
+            e = e - L[k][i] * x[k]
+        x[i] = e * inverse[i]
+    return x
 
 
 def matvec(A, x):
@@ -184,8 +220,9 @@ class Small:
     array and nothing assembles the matrix. `array()` is the matrix; `entries(rows)` makes one
     (with "small_linalg"; otherwise it returns the array)."""
 
-    def __init__(self, entries):
+    def __init__(self, entries, positive_definite: bool = False):
         self.entries = tuple(tuple(row) for row in entries)
+        self.positive_definite = positive_definite  # `solve` may factorise it by Cholesky
 
     @property
     def shape(self):
@@ -200,11 +237,12 @@ class Small:
 
     def tree_flatten(self):
         n = len(self.entries[0])
-        return [e for row in self.entries for e in row], n
+        return [e for row in self.entries for e in row], (n, self.positive_definite)
 
     @classmethod
-    def tree_unflatten(cls, n, leaves):
-        return cls([leaves[i:i + n] for i in range(0, len(leaves), n)])
+    def tree_unflatten(cls, aux, leaves):
+        n, positive_definite = aux
+        return cls([leaves[i:i + n] for i in range(0, len(leaves), n)], positive_definite)
 
 
 def entries(rows):
@@ -218,6 +256,18 @@ def entries(rows):
     flat = jnp.broadcast_arrays(*[e for row in rows for e in row])
     n = len(rows[0])
     return Small([flat[i:i + n] for i in range(0, len(flat), n)])
+
+
+def spd_entries(rows):
+    """A symmetric positive definite matrix (a mass matrix) from rows of entries, of any size:
+    a `Small` that `solve` factorises by Cholesky entry by entry, with "small_linalg"; else the
+    array."""
+    rows = [list(row) for row in rows]
+    if not _on("small_linalg"):
+        return jnp.stack([jnp.stack(jnp.broadcast_arrays(*row)) for row in rows])
+    flat = jnp.broadcast_arrays(*[e for row in rows for e in row])
+    n = len(rows[0])
+    return Small([flat[i:i + n] for i in range(0, len(flat), n)], positive_definite=True)
 
 
 def as_array(A):

@@ -34,7 +34,9 @@ from .single_link import SingleLinkFlexible as SingleLinkFlexible
 from .single_link import SingleLinkRigid as SingleLinkRigid
 from .kinematic_tree import KinematicTree as KinematicTree
 from .two_link import TwoLink as TwoLink
+from .urdf import ROBOTS as ROBOTS
 from .urdf import from_urdf as from_urdf
+from .urdf import robot as robot
 
 
 def single_link_rigid(Jm=9e-4, Ja=10.9, fm=6.3e-2, r=1 / 118) -> SingleLinkRigid:

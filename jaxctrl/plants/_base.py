@@ -97,6 +97,10 @@ class AbstractManipulator(AbstractPlant):
         rhs = tau - self.coriolis_torque(q, qd) - self.gravity(q) - self.friction(qd)
         return kernels.solve(self.mass_matrix(q), rhs)
 
+    def solve_mass(self, D, rhs: Vector) -> Vector:
+        """D^-1 rhs for this arm's mass matrix D (as `terms` gives it)."""
+        return kernels.solve(D, rhs)
+
     def terms(self, q: Vector, qd: Vector):
         """(D(q), C(q, qd) qd, G(q), F(qd)) in one evaluation. The closed-form arms override it
         to share their sin/cos between the terms and to give D as `kernels.entries` (what the
@@ -162,7 +166,7 @@ class AtState(AbstractManipulator):
     def forward_dynamics(self, q, qd, tau):
         if not self._here(q, qd):
             return self.arm.forward_dynamics(q, qd, tau)
-        return kernels.solve(self.D, tau - self.Cqd - self.G - self.F)
+        return self.arm.solve_mass(self.D, tau - self.Cqd - self.G - self.F)
 
     def h_entries(self) -> list:
         """h = C qd + G + F at the evaluated state, joint by joint (the entry-wise path's

@@ -2,8 +2,9 @@
 
 Body i (i = 0 .. n-1, parents before children) hangs from body `parents[i]` (-1: the fixed base)
 through one actuated joint: revolute about, or prismatic along, the unit `axes[i]` of its joint
-frame. `tree_rotations[i]` and `tree_translations[i]` place the joint frame in the parent body's
-frame (E and r of `spatial.plucker`); the body's frame is the joint frame moved by q_i.
+frame. The joint frame sits at `tree_translations[i]` in the parent body's frame, whose
+coordinates it maps to its own by `tree_rotations[i]`; the body's frame is the joint frame moved
+by q_i.
 
     inverse dynamics   tau = RNEA(q, qd, qdd)       (recursive Newton-Euler, Featherstone 5.3)
     mass matrix        D(q) = CRBA(q)               (composite rigid bodies, Featherstone 6.2)
@@ -14,9 +15,12 @@ frame (E and r of `spatial.plucker`); the body's frame is the joint frame moved 
                        skew-symmetric by construction)
     forward dynamics   qdd = D^-1 (tau - C qd - G - F) by a Cholesky factorisation
 
-Mass, centre of mass and rotational inertia (about the centre of mass, body axes, as
-(ixx, iyy, izz, ixy, ixz, iyz)) of every body are array leaves named in `parameter_names`, so
-`disturbances.perturb_parameters` perturbs any arm. `jaxctrl.plants.from_urdf` builds one.
+The algorithms run on 3-vectors (`spatial`) with the geometry (axes, joint placements, gravity)
+as constants of the trace, folded where they are 0 or +-1: no per-arm derivation, and under
+`vmap` a vector field of elementwise arithmetic only. Mass, centre of mass and rotational inertia
+(about the centre of mass, body axes, as (ixx, iyy, izz, ixy, ixz, iyz)) of every body are array
+leaves named in `parameter_names`, so `disturbances.perturb_parameters` perturbs any arm.
+`jaxctrl.plants.from_urdf` builds one.
 """
 
 from __future__ import annotations
@@ -26,38 +30,75 @@ from typing import ClassVar
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._custom_types import Array
+from ..fast_paths import kernels
 from ..friction import Friction
-from . import spatial
+from . import spatial as sp
 from ._base import AbstractManipulator
 
 REVOLUTE, PRISMATIC = "revolute", "prismatic"
+_ZEROS = (sp.ZERO,) * 3
 
 
 class KinematicTree(AbstractManipulator):
     """A fixed-base tree of rigid bodies with one revolute or prismatic joint each (module
     docstring). `joint_names` are the names of the joints in the order of q; the limits are
-    per joint, NaN where the description gives none."""
+    per joint, NaN where the description gives none. The geometry fields are static (nested
+    tuples of floats); the inertial ones are arrays."""
 
     parameter_names: ClassVar[tuple[str, ...]] = ("masses", "coms", "inertias")
 
     masses: Array  # (n,)
     coms: Array  # (n, 3), body frame
     inertias: Array  # (n, 6): ixx, iyy, izz, ixy, ixz, iyz about the centre of mass
-    tree_rotations: Array  # (n, 3, 3)
-    tree_translations: Array  # (n, 3)
-    axes: Array  # (n, 3), unit
-    gravity_vector: Array  # (3,), in the base frame
     position_limits: Array  # (n, 2)
     velocity_limits: Array  # (n,)
     effort_limits: Array  # (n,)
     joint_friction: Friction
+    tree_rotations: tuple = eqx.field(static=True)  # n rows-of-3x3
+    tree_translations: tuple = eqx.field(static=True)  # n 3-vectors
+    axes: tuple = eqx.field(static=True)  # n unit 3-vectors
+    gravity_vector: tuple = eqx.field(static=True)  # in the base frame, m/s^2
     parents: tuple = eqx.field(static=True)
     joint_types: tuple = eqx.field(static=True)
     joint_names: tuple = eqx.field(static=True)
     n_dof: int = eqx.field(static=True)
     name: str = eqx.field(static=True, default="kinematic_tree")
+
+    def __init__(self, *, masses, coms, inertias, tree_rotations, tree_translations, axes,
+                 parents, joint_types, joint_names, gravity_vector=(0.0, 0.0, -9.81),
+                 position_limits=None, velocity_limits=None, effort_limits=None,
+                 joint_friction=None, name="kinematic_tree"):
+        n = len(parents)
+        self.n_dof, self.name = n, name
+        self.parents, self.joint_types, self.joint_names = (tuple(parents), tuple(joint_types),
+                                                            tuple(joint_names))
+        self.masses, self.coms, self.inertias = (jnp.asarray(masses), jnp.asarray(coms),
+                                                 jnp.asarray(inertias))
+        shapes = {"tree_rotations": (n, 3, 3), "tree_translations": (n, 3), "axes": (n, 3),
+                  "gravity_vector": (3,)}
+        geometry = {}
+        for field, shape in shapes.items():
+            value = np.asarray(locals()[field], dtype=float)
+            if value.shape != shape:
+                raise ValueError(f"KinematicTree: parameter '{field}' must have shape {shape}, "
+                                 f"got {value.shape}")
+            geometry[field] = value
+        axes = geometry["axes"] / np.linalg.norm(geometry["axes"], axis=1, keepdims=True)
+        self.tree_rotations = tuple(sp.constant_matrix(E) for E in geometry["tree_rotations"])
+        self.tree_translations = tuple(sp.constant_vector(r) for r in geometry["tree_translations"])
+        self.axes = tuple(sp.constant_vector(a) for a in axes)
+        self.gravity_vector = sp.constant_vector(geometry["gravity_vector"])
+        nan = np.full(n, np.nan)
+        self.position_limits = jnp.asarray(np.stack([nan, nan], 1) if position_limits is None
+                                           else position_limits, dtype=float)
+        self.velocity_limits = jnp.asarray(nan if velocity_limits is None else velocity_limits,
+                                           dtype=float)
+        self.effort_limits = jnp.asarray(nan if effort_limits is None else effort_limits,
+                                         dtype=float)
+        self.joint_friction = Friction.none(n) if joint_friction is None else joint_friction
 
     def __check_init__(self):
         n = self.n_dof
@@ -68,13 +109,13 @@ class KinematicTree(AbstractManipulator):
         bad = [t for t in self.joint_types if t not in (REVOLUTE, PRISMATIC)]
         if bad:
             raise ValueError(f"KinematicTree: joint types must be 'revolute' or 'prismatic', got {bad}")
-        shapes = {"masses": (n,), "coms": (n, 3), "inertias": (n, 6), "tree_rotations": (n, 3, 3),
-                  "tree_translations": (n, 3), "axes": (n, 3)}
+        shapes = {"masses": (n,), "coms": (n, 3), "inertias": (n, 6), "position_limits": (n, 2),
+                  "velocity_limits": (n,), "effort_limits": (n,)}
         for field, shape in shapes.items():
             got = jnp.shape(getattr(self, field))
             if got != shape:
                 raise ValueError(f"KinematicTree: parameter '{field}' must have shape {shape}, got {got}")
-        if not (len(self.parents) == len(self.joint_types) == len(self.joint_names) == n):
+        if not (len(self.joint_types) == len(self.joint_names) == n):
             raise ValueError("KinematicTree: 'parents', 'joint_types' and 'joint_names' must have "
                              f"n_dof = {n} entries")
 
@@ -82,91 +123,152 @@ class KinematicTree(AbstractManipulator):
     def nominal_model(self) -> "KinematicTree":
         return self
 
-    # kinematics --------------------------------------------------------------------------
+    # the joints and bodies as 3-vector pieces ----------------------------------------------
 
-    def _joint_transforms(self, q):
-        """X_i (parent body -> body i) for every body, as 6x6 motion transforms."""
+    def _joints(self, q):
+        """Per joint: the rotation taking body coordinates to joint coordinates (revolute) or
+        the body origin's offset in the joint frame (prismatic); the other is None."""
         out = []
         for i, kind in enumerate(self.joint_types):
-            E_tree, r_tree = self.tree_rotations[i], self.tree_translations[i]
             if kind == REVOLUTE:
-                # the body is the joint frame rotated by q_i: coordinates map by R^T
-                E = spatial.axis_rotation(self.axes[i], q[i]).T @ E_tree
-                r = r_tree
+                s, c = kernels.sincos(q[i])
+                out.append((sp.axis_rotation(self.axes[i], s, c), None))
             else:
-                E = E_tree
-                r = r_tree + E_tree.T @ (self.axes[i] * q[i])
-            out.append(spatial.plucker(E, r))
+                out.append((None, sp.scale(q[i], self.axes[i])))
         return out
 
-    def _motion_subspaces(self):
-        zero = jnp.zeros_like(self.axes[0])
-        return [jnp.concatenate([a, zero]) if kind == REVOLUTE else jnp.concatenate([zero, a])
-                for a, kind in zip(self.axes, self.joint_types)]
+    def _to_body(self, i, joint, w, v):
+        """A spatial motion (w, v) of the parent body's frame in body i's."""
+        E, r = self.tree_rotations[i], self.tree_translations[i]
+        w_j, v_j = sp.matvec(E, w), sp.matvec(E, sp.vsub(v, sp.cross(r, w)))
+        R, p = joint
+        if R is not None:
+            return sp.rmatvec(R, w_j), sp.rmatvec(R, v_j)
+        return w_j, sp.vsub(v_j, sp.cross(p, w_j))
+
+    def _to_parent(self, i, joint, n, f):
+        """A spatial force (n, f) of body i's frame in its parent's (X^T f)."""
+        R, p = joint
+        if R is not None:
+            n_j, f_j = sp.matvec(R, n), sp.matvec(R, f)
+        else:
+            n_j, f_j = sp.vadd(n, sp.cross(p, f)), f
+        E, r = self.tree_rotations[i], self.tree_translations[i]
+        f_p = sp.rmatvec(E, f_j)
+        return sp.vadd(sp.rmatvec(E, n_j), sp.cross(r, f_p)), f_p
+
+    def _inertia_to_parent(self, i, joint, m, h, J):
+        """A (composite) inertia (mass, first moment, rotational inertia about the origin) of
+        body i's frame in its parent's."""
+        R, p = joint
+        if R is not None:
+            h, J = sp.matvec(R, h), sp.sym_rotate(R, J)
+        else:
+            h, J = sp.vadd(h, sp.scale(m, p)), sp.sym_shift(J, m, h, p)
+        E, r = self.tree_rotations[i], self.tree_translations[i]
+        Et = sp.transpose(E)
+        h, J = sp.matvec(Et, h), sp.sym_rotate(Et, J)
+        return m, sp.vadd(h, sp.scale(m, r)), sp.sym_shift(J, m, h, r)
+
+    def _subspace(self, i):
+        """S_i as (angular, linear) parts."""
+        a = self.axes[i]
+        return (a, _ZEROS) if self.joint_types[i] == REVOLUTE else (_ZEROS, a)
 
     def _body_inertias(self):
-        return [spatial.spatial_inertia(self.masses[i], self.coms[i],
-                                        spatial.inertia_tensor(self.inertias[i]))
-                for i in range(self.n_dof)]
+        """Per body (m, h = m c, J about the body origin) from the inertial leaves."""
+        out = []
+        for i in range(self.n_dof):
+            m, c = self.masses[i], tuple(self.coms[i, k] for k in range(3))
+            J = tuple(self.inertias[i, k] for k in range(6))
+            out.append((m, sp.scale(m, c), sp.sym_shift(J, m, _ZEROS, c)))  # about the origin
+        return out
 
-    # the recursive algorithms ----------------------------------------------------------------
+    # the recursive algorithms, unrolled over the bodies ----------------------------------------
 
-    def _rnea(self, X, qd, qdd, gravity: bool):
-        """Joint forces of the motion (qd, qdd) at the transforms X (Featherstone, Table 5.1);
-        gravity as a fictitious upward acceleration of the base."""
-        S, inertia = self._motion_subspaces(), self._body_inertias()
-        base = jnp.zeros(6, dtype=X[0].dtype)
-        if gravity:
-            base = base.at[3:].set(-self.gravity_vector)
+    def _rnea(self, joints, qd=None, qdd=None, gravity=True):
+        """Joint forces of the motion (qd, qdd) (None: zero) as a list (Featherstone, Table
+        5.1); gravity as a fictitious upward acceleration of the base."""
+        bodies = self._body_inertias()
+        base = (_ZEROS, tuple(sp.neg(g) for g in self.gravity_vector) if gravity else _ZEROS)
         v, a, f = [], [], []
         for i, p in enumerate(self.parents):
-            v_parent = jnp.zeros_like(base) if p < 0 else v[p]
-            a_parent = base if p < 0 else a[p]
-            vj = S[i] * qd[i]
-            v.append(X[i] @ v_parent + vj)
-            a.append(X[i] @ a_parent + S[i] * qdd[i] + spatial.cross_motion(v[i]) @ vj)
-            f.append(inertia[i] @ a[i] + spatial.cross_force(v[i]) @ (inertia[i] @ v[i]))
+            Sw, Sv = self._subspace(i)
+            w, lin = self._to_body(i, joints[i], *((_ZEROS, _ZEROS) if p < 0 else v[p]))
+            aw, al = self._to_body(i, joints[i], *(base if p < 0 else a[p]))
+            if qd is not None:  # v_i = X v_p + S qd_i;  a_i += v_i x (S qd_i)
+                jw, jv = sp.scale(qd[i], Sw), sp.scale(qd[i], Sv)
+                aw = sp.vadd(aw, sp.cross(w, jw))
+                al = sp.vadd(al, sp.vadd(sp.cross(lin, jw), sp.cross(w, jv)))
+                w, lin = sp.vadd(w, jw), sp.vadd(lin, jv)
+            if qdd is not None:
+                aw, al = sp.vadd(aw, sp.scale(qdd[i], Sw)), sp.vadd(al, sp.scale(qdd[i], Sv))
+            v.append((w, lin))
+            a.append((aw, al))
+            n_i, f_i = _inertia_times(bodies[i], aw, al)
+            if qd is not None:  # + v x* (I v)
+                In, If = _inertia_times(bodies[i], w, lin)
+                n_i = sp.vadd(n_i, sp.vadd(sp.cross(w, In), sp.cross(lin, If)))
+                f_i = sp.vadd(f_i, sp.cross(w, If))
+            f.append((n_i, f_i))
         tau = [None] * self.n_dof
         for i in reversed(range(self.n_dof)):
-            tau[i] = S[i] @ f[i]
-            if self.parents[i] >= 0:
-                f[self.parents[i]] = f[self.parents[i]] + X[i].T @ f[i]
-        return jnp.stack(tau)
+            Sw, Sv = self._subspace(i)
+            tau[i] = sp.add(sp.dot(Sw, f[i][0]), sp.dot(Sv, f[i][1]))
+            p = self.parents[i]
+            if p >= 0:
+                n_p, f_p = self._to_parent(i, joints[i], *f[i])
+                f[p] = (sp.vadd(f[p][0], n_p), sp.vadd(f[p][1], f_p))
+        return tau
 
-    def _crba(self, X):
-        """D(q) by composite rigid bodies (Featherstone, Table 6.2)."""
-        S, composite = self._motion_subspaces(), self._body_inertias()
+    def _crba(self, joints):
+        """D(q) as rows of entries (Featherstone, Table 6.2)."""
+        composite = self._body_inertias()
         for i in reversed(range(self.n_dof)):
             p = self.parents[i]
             if p >= 0:
-                composite[p] = composite[p] + X[i].T @ composite[i] @ X[i]
-        D = [[None] * self.n_dof for _ in range(self.n_dof)]
-        for i in range(self.n_dof):
-            F = composite[i] @ S[i]
-            D[i][i] = S[i] @ F
+                m, h, J = self._inertia_to_parent(i, joints[i], *composite[i])
+                mp, hp, Jp = composite[p]
+                composite[p] = (mp + m, sp.vadd(hp, h), tuple(map(sp.add, Jp, J)))
+        n = self.n_dof
+        D = [[sp.ZERO] * n for _ in range(n)]
+        for i in range(n):
+            Sw, Sv = self._subspace(i)
+            m, h, J = composite[i]
+            # F = I_c S_i: (J Sw + h x Sv, m Sv - h x Sw)
+            F = (sp.vadd(sp.sym_matvec(J, Sw), sp.cross(h, Sv)),
+                 sp.vsub(sp.scale(m, Sv), sp.cross(h, Sw)))
+            D[i][i] = sp.add(sp.dot(Sw, F[0]), sp.dot(Sv, F[1]))
             j = i
             while self.parents[j] >= 0:
-                F = X[j].T @ F
+                F = self._to_parent(j, joints[j], *F)
                 j = self.parents[j]
-                D[i][j] = D[j][i] = S[j] @ F
-        zero = jnp.zeros_like(D[0][0])
-        return jnp.stack([jnp.stack([zero if e is None else e for e in row]) for row in D])
+                Sw, Sv = self._subspace(j)
+                D[i][j] = D[j][i] = sp.add(sp.dot(Sw, F[0]), sp.dot(Sv, F[1]))
+        return D
 
     # AbstractManipulator ---------------------------------------------------------------------
 
+    def _entries(self, x):
+        return [x[i] for i in range(self.n_dof)]
+
+    def _vector(self, entries, like):
+        zero = jnp.zeros_like(like[0])
+        return kernels.vector([e + zero if sp.constant(e) else e for e in entries])
+
     def inverse_dynamics(self, q, qd, qdd):
         """tau = D(q) qdd + C(q, qd) qd + G(q) (friction excluded), by RNEA."""
-        return self._rnea(self._joint_transforms(q), qd, qdd, gravity=True)
+        tau = self._rnea(self._joints(q), self._entries(qd), self._entries(qdd))
+        return self._vector(tau, q)
 
     def mass_matrix(self, q):
-        return self._crba(self._joint_transforms(q))
+        return kernels.as_array(_matrix(self._crba(self._joints(q)), q))
 
     def gravity(self, q):
-        zero = jnp.zeros_like(q)
-        return self._rnea(self._joint_transforms(q), zero, zero, gravity=True)
+        return self._vector(self._rnea(self._joints(q)), q)
 
     def coriolis_torque(self, q, qd):
-        return self._rnea(self._joint_transforms(q), qd, jnp.zeros_like(qd), gravity=False)
+        return self._vector(self._rnea(self._joints(q), self._entries(qd), gravity=False), q)
 
     def coriolis(self, q, qd):
         dD = jax.jacfwd(self.mass_matrix)(q)  # dD[i, j, k] = dD_ij / dq_k
@@ -175,37 +277,63 @@ class KinematicTree(AbstractManipulator):
 
     def potential_energy(self, q):
         """V(q) = -sum_i m_i g . p_i, p_i the centre of mass of body i in the base frame."""
-        total = jnp.zeros((), dtype=self.masses.dtype)
+        total = jnp.zeros_like(q[0])
         for i, p_world in enumerate(self._com_positions(q)):
-            total = total - self.masses[i] * (self.gravity_vector @ p_world)
+            total = total - self.masses[i] * sp.dot(self.gravity_vector, p_world)
         return total
 
     def _com_positions(self, q):
         """Each body's centre of mass in the base frame."""
-        X = self._joint_transforms(q)
         rotations, origins = [], []  # body -> base rotation and body origin in the base
-        for i, p in enumerate(self.parents):
-            E, r = X[i][:3, :3], _translation(X[i])
-            R_parent = jnp.eye(3, dtype=E.dtype) if p < 0 else rotations[p]
-            o_parent = jnp.zeros(3, dtype=E.dtype) if p < 0 else origins[p]
-            rotations.append(R_parent @ E.T)
-            origins.append(o_parent + R_parent @ r)
-        return [o + R @ c for o, R, c in zip(origins, rotations, self.coms)]
+        eye = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+        for i, (p, (R, offset)) in enumerate(zip(self.parents, self._joints(q))):
+            R_parent = eye if p < 0 else rotations[p]
+            o_parent = _ZEROS if p < 0 else origins[p]
+            to_joint = sp.matmul(R_parent, sp.transpose(self.tree_rotations[i]))
+            o_joint = sp.vadd(o_parent, sp.matvec(R_parent, self.tree_translations[i]))
+            if R is not None:
+                rotations.append(sp.matmul(to_joint, R))
+                origins.append(o_joint)
+            else:
+                rotations.append(to_joint)
+                origins.append(sp.vadd(o_joint, sp.matvec(to_joint, offset)))
+        return [sp.vadd(o, sp.matvec(R, tuple(self.coms[i, k] for k in range(3))))
+                for i, (o, R) in enumerate(zip(origins, rotations))]
 
     def terms(self, q, qd):
-        X = self._joint_transforms(q)
-        zero = jnp.zeros_like(qd)
-        return (self._crba(X), self._rnea(X, qd, zero, gravity=False),
-                self._rnea(X, zero, zero, gravity=True), self.friction(qd))
+        """(D, C qd, G, F) sharing the joint transforms; D as entries (`kernels.Small`, solved
+        by Cholesky) in a rollout with the "small_linalg" path."""
+        joints = self._joints(q)
+        D = self._crba(joints)
+        Cqd = self._rnea(joints, self._entries(qd), gravity=False)
+        G = self._rnea(joints)
+        return (_matrix(D, q), self._vector(Cqd, q), self._vector(G, q), self.friction(qd))
+
+    def solve_mass(self, D, rhs):
+        """D^-1 rhs by a Cholesky factorisation, entry by entry (D is positive definite)."""
+        n = self.n_dof
+        entries = D.entries if isinstance(D, kernels.Small) else [[D[i, j] for j in range(n)]
+                                                                   for i in range(n)]
+        return kernels.solve(kernels.Small(entries, positive_definite=True), rhs)
 
     def forward_dynamics(self, q, qd, tau):
-        D, Cqd, G, F = self.terms(q, qd)
-        factor = jax.scipy.linalg.cho_factor(D)
-        return jax.scipy.linalg.cho_solve(factor, tau - Cqd - G - F)
+        joints = self._joints(q)
+        h = self._rnea(joints, self._entries(qd))  # C qd + G
+        F = self.friction(qd)
+        rhs = [tau[i] - h[i] - F[i] for i in range(self.n_dof)]
+        zero = jnp.zeros_like(q[0])
+        D = [[e + zero if sp.constant(e) else e for e in row] for row in self._crba(joints)]
+        return kernels.joined(kernels.cholesky_solve_entries(D, rhs))
 
 
-def _translation(X):
-    """r of a Plucker transform X(E, r): the lower-left block is -E [r]x."""
-    rx = -X[:3, :3].T @ X[3:, :3]
-    return jnp.stack([rx[2, 1], rx[0, 2], rx[1, 0]])
+def _inertia_times(body, w, v):
+    """I (w, v) for an inertia (m, h, J) at the origin: (J w + h x v, m v - h x w)."""
+    m, h, J = body
+    return (sp.vadd(sp.sym_matvec(J, w), sp.cross(h, v)), sp.vsub(sp.scale(m, v), sp.cross(h, w)))
 
+
+def _matrix(rows, like):
+    """D from its entries: a positive-definite `kernels.Small` with "small_linalg", else the
+    array."""
+    zero = jnp.zeros_like(like[0])
+    return kernels.spd_entries([[e + zero if sp.constant(e) else e for e in row] for row in rows])

@@ -1,69 +1,169 @@
-"""Spatial (6D) algebra for rigid-body trees, in Featherstone's conventions.
+"""3-vector algebra for rigid-body trees, with the tree's constant geometry folded in.
 
-A spatial motion vector is [angular; linear] (omega, v_O) in a body's coordinates, a spatial force
-[moment; force]. The Plucker transform from frame A to frame B, with E the rotation taking A's
-coordinates to B's and r the position of B's origin in A's coordinates, is
-
-    X = [[E, 0], [-E [r]x, E]],     and forces transform by X^-T, so that a force in B goes back
-                                    to A as X^T f.
-
-The spatial inertia of a body of mass m, centre of mass c and rotational inertia I_c about the
-centre of mass (all in the body's coordinates) is
-
-    I = [[I_c + m [c]x [c]x^T, m [c]x], [m [c]x^T, m 1]].
-
-(R. Featherstone, Rigid Body Dynamics Algorithms, 2008, ch. 2.) Plain `jnp`: every function works
-under jit, vmap, grad and jvp.
+The recursive algorithms of `kinematic_tree` are written on 3-vectors and 3x3 matrices held as
+tuples of scalars: Python floats for what the URDF fixes (joint axes, joint placements), JAX
+arrays for what depends on q, qd or the inertial parameters. Every operation here folds an exact
+0 or +-1 constant at trace time, so a joint about z or a placement rotated by a right angle costs
+only the arithmetic it needs, and under `vmap` every remaining operation is elementwise on the
+batch: XLA fuses a whole vector field into loops over the particles, with no small matrix
+products, stacks or transposes. (Featherstone's 6D quantities in these pieces: a spatial motion
+is (omega, v) and a spatial force (n, f), both at a body's origin in its axes.)
 """
 
 from __future__ import annotations
 
-import jax.numpy as jnp
+from functools import reduce
 
-from ..fast_paths import kernels
+import numpy as np
 
-
-def skew(v):
-    """[v]x, the 3x3 matrix with [v]x w = v x w."""
-    zero = jnp.zeros_like(v[0])
-    return jnp.stack([jnp.stack([zero, -v[2], v[1]]),
-                      jnp.stack([v[2], zero, -v[0]]),
-                      jnp.stack([-v[1], v[0], zero])])
+ZERO = 0.0
+_SNAP = 1e-14  # geometry within this of 0 or +-1 is exactly that (cos(pi/2) = 6e-17 in rpy)
 
 
-def axis_rotation(axis, angle):
-    """Rodrigues: the rotation by `angle` about the unit vector `axis`."""
-    s, c = kernels.sincos(angle)
-    k = skew(axis)
-    return jnp.eye(3, dtype=k.dtype) + s * k + (1 - c) * (k @ k)
+def constant(x) -> bool:
+    return isinstance(x, (int, float))
 
 
-def plucker(E, r):
-    """The 6x6 motion transform X(E, r) (module docstring)."""
-    zero = jnp.zeros((3, 3), dtype=E.dtype)
-    return jnp.block([[E, zero], [-E @ skew(r), E]])
+def snap(value: float) -> float:
+    """A geometric constant with rounding noise at 0 and +-1 removed."""
+    for exact in (0.0, 1.0, -1.0):
+        if abs(value - exact) < _SNAP:
+            return exact
+    return float(value)
 
 
-def cross_motion(v):
-    """v x (the motion cross product as a 6x6 matrix): [[w]x, 0], [[v]x, [w]x]]."""
-    w, lin = skew(v[:3]), skew(v[3:])
-    return jnp.block([[w, jnp.zeros_like(w)], [lin, w]])
+def mul(a, b):
+    if constant(a):
+        if a == 0:
+            return ZERO
+        if a == 1:
+            return b
+        if a == -1:
+            return neg(b)
+    if constant(b):
+        if b == 0:
+            return ZERO
+        if b == 1:
+            return a
+        if b == -1:
+            return neg(a)
+    return a * b
 
 
-def cross_force(v):
-    """v x* = -(v x)^T, the cross product of a motion with a force."""
-    return -cross_motion(v).T
+def neg(a):
+    return -a if not (constant(a) and a == 0) else ZERO
 
 
-def inertia_tensor(moments):
-    """The symmetric 3x3 tensor of (ixx, iyy, izz, ixy, ixz, iyz)."""
-    ixx, iyy, izz, ixy, ixz, iyz = (moments[i] for i in range(6))
-    return jnp.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+def add(a, b):
+    if constant(a) and a == 0:
+        return b
+    if constant(b) and b == 0:
+        return a
+    return a + b
 
 
-def spatial_inertia(mass, com, inertia_com):
-    """The 6x6 spatial inertia at the body origin (module docstring); inertia_com is 3x3 about
-    the centre of mass, in the body's axes."""
-    c = skew(com)
-    return jnp.block([[inertia_com + mass * (c @ c.T), mass * c],
-                      [mass * c.T, mass * jnp.eye(3, dtype=c.dtype)]])
+def sub(a, b):
+    if constant(b) and b == 0:
+        return a
+    if constant(a) and a == 0:
+        return neg(b)
+    return a - b
+
+
+def total(terms):
+    return reduce(add, terms, ZERO)
+
+
+def dot(a, b):
+    return total(mul(x, y) for x, y in zip(a, b))
+
+
+def cross(a, b):
+    return (sub(mul(a[1], b[2]), mul(a[2], b[1])),
+            sub(mul(a[2], b[0]), mul(a[0], b[2])),
+            sub(mul(a[0], b[1]), mul(a[1], b[0])))
+
+
+def vadd(a, b):
+    return tuple(add(x, y) for x, y in zip(a, b))
+
+
+def vsub(a, b):
+    return tuple(sub(x, y) for x, y in zip(a, b))
+
+
+def scale(s, v):
+    return tuple(mul(s, x) for x in v)
+
+
+def matvec(M, x):
+    """M x, M as rows."""
+    return tuple(dot(row, x) for row in M)
+
+
+def rmatvec(M, x):
+    """M^T x."""
+    return tuple(total(mul(M[k][i], x[k]) for k in range(3)) for i in range(3))
+
+
+def transpose(M):
+    return tuple(tuple(M[k][i] for k in range(3)) for i in range(3))
+
+
+def axis_rotation(axis, s, c):
+    """Rodrigues, R = c 1 + s [a]x + (1 - c) a a^T, from (sin, cos) of the angle about the
+    unit `axis` (constant entries that are 0 fold away)."""
+    one_minus_c = sub(1.0, c)
+    skew = ((ZERO, neg(axis[2]), axis[1]), (axis[2], ZERO, neg(axis[0])),
+            (neg(axis[1]), axis[0], ZERO))
+    return tuple(tuple(add(add(c if i == j else ZERO, mul(skew[i][j], s)),
+                           mul(mul(axis[i], axis[j]), one_minus_c)) for j in range(3))
+                 for i in range(3))
+
+
+# symmetric 3x3 matrices as (xx, yy, zz, xy, xz, yz) -------------------------------------------
+_SYM = ((0, 3, 4), (3, 1, 5), (4, 5, 2))
+
+
+def sym_matvec(J, x):
+    return tuple(dot([J[k] for k in _SYM[i]], x) for i in range(3))
+
+
+def sym_rotate(R, J):
+    """R J R^T for R as rows, J symmetric (six entries)."""
+    RJ = [sym_matvec(J, R[i]) for i in range(3)]  # row i of R J = (J R_i^T)^T, J symmetric
+    def entry(i, j):
+        return dot(RJ[i], R[j])
+    return (entry(0, 0), entry(1, 1), entry(2, 2), entry(0, 1), entry(0, 2), entry(1, 2))
+
+
+def sym_shift(J, mass, h, r):
+    """The rotational inertia about a point r behind the origin (parallel axes without the
+    centre of mass): J - (r h^T + h r^T) + 2 (h . r) 1 - m (r r^T - |r|^2 1), for J about the
+    origin and h = m c its first moment, all in one frame. Exact for composites (no division
+    by m)."""
+    hr2 = mul(2.0, dot(h, r))
+    rr = dot(r, r)
+    out = []
+    for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+        e = sub(J[_SYM[i][j]], add(mul(r[i], h[j]), mul(h[i], r[j])))
+        e = sub(e, mul(mass, mul(r[i], r[j])))
+        if i == j:
+            e = add(e, add(hr2, mul(mass, rr)))
+        out.append(e)
+    return tuple(out)
+
+
+def constant_matrix(M) -> tuple:
+    """A constant 3x3 matrix as snapped float rows."""
+    return tuple(tuple(snap(float(x)) for x in row) for row in np.asarray(M, dtype=float))
+
+
+def constant_vector(v) -> tuple:
+    return tuple(snap(float(x)) for x in np.asarray(v, dtype=float))
+
+
+def matmul(A, B):
+    """A B, both as rows."""
+    return tuple(tuple(total(mul(A[i][k], B[k][j]) for k in range(3)) for j in range(3))
+                 for i in range(3))

@@ -172,10 +172,10 @@ def _tree(bodies, gravity, friction, name):
         inertias=jnp.asarray(np.stack([[x.inertia[0, 0], x.inertia[1, 1], x.inertia[2, 2],
                                         x.inertia[0, 1], x.inertia[0, 2], x.inertia[1, 2]]
                                        for x in inertias])),
-        tree_rotations=jnp.asarray(np.stack([b["transform"][:3, :3].T for b in bodies])),
-        tree_translations=jnp.asarray(np.stack([b["transform"][:3, 3] for b in bodies])),
-        axes=jnp.asarray(np.stack(axes)),
-        gravity_vector=jnp.asarray(gravity),
+        tree_rotations=np.stack([b["transform"][:3, :3].T for b in bodies]),
+        tree_translations=np.stack([b["transform"][:3, 3] for b in bodies]),
+        axes=np.stack(axes),
+        gravity_vector=gravity,
         position_limits=jnp.asarray(lower_upper, dtype=float),
         velocity_limits=jnp.asarray([_number(getattr(lim, "velocity", None), np.nan) for lim in limits]),
         effort_limits=jnp.asarray([_number(getattr(lim, "effort", None), np.nan) for lim in limits]),
@@ -184,6 +184,47 @@ def _tree(bodies, gravity, friction, name):
         parents=tuple(b["parent"] for b in bodies),
         joint_types=tuple(_ACTUATED[j.type] for j in joints),
         joint_names=tuple(j.name for j in joints),
-        n_dof=n,
         name=name,
     )
+
+
+# the arms of example-robot-data (`pip install 'jaxctrl[robots]'`), by name
+ROBOTS = {
+    "panda": "panda_description/urdf/panda.urdf",
+    "ur3": "ur_description/urdf/ur3_robot.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "ur10": "ur_description/urdf/ur10_robot.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",
+    "xarm7": "xarm_description/urdf/xarm7.urdf",
+    "z1": "z1_description/urdf/z1.urdf",
+    "so100": "so_arm_description/urdf/so100.urdf",
+    "so101": "so_arm_description/urdf/so101.urdf",
+    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
+    "talos_left_arm": "talos_data/robots/talos_left_arm.urdf",
+}
+
+
+def robot_path(name: str) -> str:
+    """The path of robot `name`'s URDF in example-robot-data."""
+    if name not in ROBOTS:
+        raise ValueError(f"robot: unknown robot {name!r}; known robots are {sorted(ROBOTS)}")
+    import importlib.metadata
+
+    try:
+        distribution = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as err:
+        raise ImportError("robot() needs example-robot-data: pip install 'jaxctrl[robots]'") from err
+    root = distribution.locate_file("cmeel.prefix/share/example-robot-data/robots")
+    return os.fspath(root / ROBOTS[name])
+
+
+def robot(name: str, **options) -> KinematicTree:
+    """Robot `name` of example-robot-data (`ROBOTS`: panda, ur3, ur5, ur10, kinova, xarm7, z1,
+    so100, ...) as a `KinematicTree`; `options` as for `from_urdf`.
+
+    Example:
+        >>> arm = jaxctrl.plants.robot("ur5")                  # doctest: +SKIP
+        >>> arm.n_dof                                          # doctest: +SKIP
+        6
+    """
+    return from_urdf(robot_path(name), **{"name": name, **options})

@@ -29,7 +29,8 @@ MEASURE_LABELS = {"mse": "MSE(q_d - q)", "mse_hat": "MSE(q_d - q_hat)", "tv": "T
 
 
 def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, substeps=5,
-                   progress=None, devices=None, gains="default", traces=False) -> dict:
+                   progress=None, devices=None, gains="default", traces=False,
+                   plant=None) -> dict:
     """Simulate each controller on the scenario; return measures and thesis values.
 
     The loop is integrated at dt / substeps and sampled every dt: the thesis's boundary layers
@@ -44,13 +45,15 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
     progress: a function (controller name, completed fraction), or None.
     gains: the controllers' gain set ("default", "thesis": as printed, "generic").
     traces: keep each rollout downsampled (`figures.Trace`, entry "trace") for the figures.
+    plant: the scenario's plant (None: its own; an arm for "joint_tracking").
     """
     if not isinstance(substeps, int) or substeps < 1:
         raise ValueError(f"compare: parameter 'substeps' must be an integer >= 1, got {substeps!r}")
     if not (np.isfinite(dt) and np.isfinite(t1) and 0 < dt < t1):
         raise ValueError(f"compare: parameters 'dt' and 't1' must be finite with 0 < dt < t1, got "
                          f"dt={dt!r}, t1={t1!r}")
-    scn = scenarios.make(scenario_name, t1=t1, dt=dt / substeps)
+    scn = scenarios.make(scenario_name, t1=t1, dt=dt / substeps,
+                         **({} if plant is None else {"plant": plant}))
     result = {"scenario": scenario_name, "t1": t1, "dt": dt, "substeps": substeps, "controllers": {}}
     devices = list(jax.devices()) if devices is None else list(devices)
     start = time.perf_counter()

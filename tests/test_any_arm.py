@@ -1,0 +1,147 @@
+"""Any arm in the loop: the thesis's 2-DOF arm as a URDF equals the closed form, energy is
+conserved without friction, the `joint_tracking` scenario keeps to the URDF's limits, robots by
+name, and `--urdf` on the command line."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl import controllers, plants, scenarios
+from jaxctrl.cli import main
+from jaxctrl.fast_paths import FastPaths
+
+pytest.importorskip("yourdfpy")
+
+TWO_LINK_URDF = """<robot name="two_link_urdf">
+  <link name="base"/>
+  <link name="link1"><inertial><origin xyz="{h1} 0 0"/><mass value="{m1}"/>
+    <inertia ixx="1e-3" iyy="{i1}" izz="{i1}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="link2"><inertial><origin xyz="{h2} 0 0"/><mass value="{m2}"/>
+    <inertia ixx="1e-3" iyy="{i2}" izz="{i2}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="link1"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="8000" velocity="5"/></joint>
+  <joint name="elbow" type="revolute"><parent link="link1"/><child link="link2"/>
+    <origin xyz="{L1} 0 0"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="8000" velocity="5"/></joint>
+</robot>"""
+
+
+def _two_link_urdf(m1=10.0, m2=10.0, L1=0.5, L2=0.5):
+    text = TWO_LINK_URDF.format(m1=m1, m2=m2, L1=L1, h1=L1 / 2, h2=L2 / 2,
+                                i1=m1 * L1 ** 2 / 12, i2=m2 * L2 ** 2 / 12)
+    # (3.24): angles from the horizontal x axis, gravity in the plane of motion (-y)
+    return plants.from_urdf(text, gravity=(0.0, -9.8, 0.0))
+
+
+def test_thesis_two_link_as_urdf_equals_closed_form():
+    arm, closed = _two_link_urdf(), plants.two_link()
+    assert arm.joint_names == ("shoulder", "elbow")
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q, qd, tau = (jnp.asarray(rng.uniform(-2, 2, 2)) for _ in range(3))
+        np.testing.assert_allclose(arm.mass_matrix(q), closed.mass_matrix(q), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(arm.coriolis(q, qd), closed.coriolis(q, qd), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(arm.coriolis_torque(q, qd), closed.coriolis_torque(q, qd),
+                                   rtol=1e-12, atol=1e-11)
+        np.testing.assert_allclose(arm.gravity(q), closed.gravity(q), rtol=1e-12, atol=1e-11)
+        np.testing.assert_allclose(arm.forward_dynamics(q, qd, tau),
+                                   closed.forward_dynamics(q, qd, tau), rtol=1e-12, atol=1e-11)
+
+
+def test_energy_is_conserved_without_friction():
+    """A URDF arm falling freely (no torque, no friction) keeps T + V up to RK4's error: the
+    drift falls by about 2^4 when the step halves (the pendulum whips up to 75 rad/s)."""
+    arm = plants.robot("double_pendulum", friction=False)
+    n = arm.n_dof
+    drift = []
+    for dt in (1e-3, 5e-4):
+        scn = scenarios.Scenario(
+            plant=arm, reference=jaxctrl.references.Sinusoids(np.zeros((n, 1)), np.ones((n, 1))),
+            disturbance=jaxctrl.disturbances.as_disturbance(None), q0=jnp.array([0.7, -0.4]),
+            qd0=jnp.array([0.5, 0.0]), t1=1.0, dt=dt)
+        traj = jaxctrl.simulate(scn, controllers.make("zero", arm))
+        energy = jax.vmap(arm.energy)(traj.q, traj.qd)
+        drift.append(float(jnp.max(jnp.abs(energy - energy[0]))) / abs(float(energy[0])))
+        assert float(jnp.max(jnp.abs(traj.qd))) > 10.0  # it did move
+    assert drift[1] < 2e-7 and drift[0] / drift[1] > 10.0, drift
+
+
+def test_joint_tracking_keeps_to_the_limits():
+    arm = plants.robot("panda")
+    scn = scenarios.make("joint_tracking", plant=arm)
+    ts = jnp.linspace(0.0, scn.t1, 501)
+    ref = jax.vmap(scn.reference)(ts)
+    lower, upper = np.asarray(arm.position_limits).T
+    assert np.all(np.asarray(ref.q) >= lower) and np.all(np.asarray(ref.q) <= upper)
+    assert np.all(np.abs(np.asarray(ref.qd)) <= 0.5 * np.asarray(arm.velocity_limits) + 1e-12)
+    assert np.all(np.ptp(np.asarray(ref.q), axis=0) > 0)  # every joint moves
+    np.testing.assert_allclose(scn.q0, ref.q[0], atol=1e-12)
+    np.testing.assert_allclose(scn.sampling.torque_limit, arm.effort_limits)
+    np.testing.assert_allclose(scn.disturbance(2.0, arm.n_dof), 0.1 * arm.effort_limits)
+    np.testing.assert_allclose(scn.disturbance(0.5, arm.n_dof), 0.0)
+    half = scenarios.make("joint_tracking", plant=arm, disturbance_percent=5.0, torque_limit=False)
+    assert half.sampling is None
+    np.testing.assert_allclose(half.disturbance(2.0, arm.n_dof), 0.05 * arm.effort_limits)
+    digital = scenarios.make("joint_tracking", plant=arm, sample_rate=500.0)
+    assert digital.sampling.sample_rate == 500.0
+
+
+def test_a_six_joint_arm_tracks_batched_and_alone_alike():
+    """SMCB (generic gains) on the UR5 without the step: a vmapped batch (the large-arm fast
+    paths, D solved by Cholesky entry by entry) gives the single rollouts' costs, and tracks."""
+    arm = plants.robot("ur5")
+    scn = scenarios.make("joint_tracking", plant=arm, t1=0.5, disturbance=None)
+
+    def cost(K_w, batched):
+        ctrl = controllers.make("smcb", arm, gains="generic", K_w=K_w)
+        traj = jaxctrl.simulate(scn, ctrl, save_every=10, batched=batched)
+        return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error)), jnp.max(jnp.abs(traj.error[-10:]))
+
+    gains = jnp.array([40.0, 60.0])
+    batch = jax.jit(jax.vmap(lambda k: cost(k, True)))(gains)
+    alone = [jax.jit(lambda k: cost(k, False))(k) for k in gains]
+    np.testing.assert_allclose(batch[0], [a[0] for a in alone], rtol=1e-8)
+    assert float(jnp.max(batch[1])) < 1e-2
+
+
+def test_joint_tracking_errors():
+    with pytest.raises(ValueError, match="'plant' is required"):
+        scenarios.make("joint_tracking")
+    with pytest.raises(ValueError, match="must be a manipulator"):
+        scenarios.make("joint_tracking", plant=plants.single_link_flexible())
+
+
+def test_robots_by_name():
+    assert plants.robot("ur5").joint_names[0] == "shoulder_pan_joint"
+    assert plants.robot("ur5").name == "ur5"
+    with pytest.raises(ValueError, match="unknown robot 'nope'"):
+        plants.robot("nope")
+
+
+def test_large_arms_roll_out_without_entry_state_or_unrolled_stages():
+    paths = FastPaths().for_rollout(batched=True, n_dof=6)
+    assert not paths.entry_state and not paths.unrolled_stages and paths.trig
+    small = FastPaths().for_rollout(batched=True, n_dof=3)
+    assert small.entry_state and small.unrolled_stages
+
+
+def test_cli_simulate_urdf(tmp_path, capsys):
+    path = plants.urdf.robot_path("double_pendulum")
+    code = main(["simulate", "--urdf", path, "--controller", "pd", "--gains", "generic",
+                 "--t1", "2", "--out", str(tmp_path)])
+    assert code == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["scenario"] == "joint_tracking" and metrics["status"] == 0
+    assert max(metrics["metrics"]["max|e|"]) < 0.05  # the generic PD tracks through the 10 % step
+    assert "pd on joint_tracking" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["simulate", "tune", "compare"])
+def test_cli_urdf_errors_before_compiling(command, capsys):
+    assert main([command, "--urdf", "no/such/file.urdf"]) == 2
+    assert "--urdf: no such file" in capsys.readouterr().err
+    assert main([command, "--urdf", "ur5", "--scenario", "two_link_ch3"]) == 2
+    assert "--urdf goes with --scenario joint_tracking" in capsys.readouterr().err
