@@ -40,3 +40,11 @@ def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):
     assert "figures/" in outputs and "items," in outputs  # figures drawn, items run
     report = (tmp_path / f"chapter{chapter}_small" / "report.md").read_text()
     assert expected in report
+
+
+@pytest.mark.slow  # the Panda's PSO and gradient compiles: minutes
+def test_any_arm_notebook_runs(monkeypatch):
+    pytest.importorskip("yourdfpy")
+    outputs = _execute("07_any_arm.ipynb", monkeypatch, 1800, JAXCTRL_NOTEBOOK_SMALL="1")
+    assert "9 joints" in outputs and "pso: ISTE" in outputs and "gradient: ISTE" in outputs
+    assert "status 0; tail RMS error" in outputs

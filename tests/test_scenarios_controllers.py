@@ -9,7 +9,7 @@ SCENARIOS = ["single_link_ch2", "two_link_ch3", "three_link_ch3", "otdirm_ch4_sm
 
 
 def test_scenario_registry():
-    assert jaxctrl.scenarios.names() == SCENARIOS
+    assert jaxctrl.scenarios.names() == SCENARIOS + ["joint_tracking"]  # any arm: plant=
 
 
 def test_scenario_contents():

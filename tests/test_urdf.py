@@ -36,7 +36,7 @@ def _pinocchio_q(model, q):
     return qp
 
 
-@pytest.fixture(scope="module", params=representative(list(ARMS), ("panda", "ur5", "kinova")))
+@pytest.fixture(scope="module", params=representative(list(ARMS), ("panda", "ur5")))
 def arm_and_model(request):
     """(name, path, the arm, Pinocchio's model of the same file)."""
     path = str(ROBOTS / ARMS[request.param])

@@ -1,0 +1,172 @@
+"""Any arm from URDF: SMCB on the Panda in jaxctrl against MuJoCo, MJX and Pinocchio, one run.
+
+For each batch size N it measures jaxctrl's particle-steps/s of SMCB (generic gains) on the
+Panda of example-robot-data (9 joints with the fingers) on `joint_tracking` (RK4 at 1 ms, ISTE
+saved every 10 steps), compile apart, beside:
+- the thesis's 2-DOF arm with SMCB (`two_link_ch3`), the same steps;
+- MuJoCo's C simulator (`mj_step`, contacts off, RK4, 1 ms) from a Python loop, per core, times
+  the core count (what a process per core reaches);
+- Pinocchio's C++ `aba` from a Python loop, four calls per RK4 step, per core times the cores;
+- MJX on the CPU (`--mjx`: its compile takes minutes), a vmapped `lax.scan` of `mjx.step`.
+It also reports the throughput of sub-chains of the Panda (2 to 7 joints) at one N.
+
+    python benchmarks/any_arm.py [--sizes 1,256,1024,4096] [--t1 0.05] [--mjx]
+                                 [--out benchmarks/results/any_arm.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxctrl
+
+try:
+    from benchmarks._common import machine, write_results
+except ImportError:  # run as a script from benchmarks/
+    from _common import machine, write_results
+
+DT = 1e-3
+
+
+def _best(fn, repeats=3):
+    fn()  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def jaxctrl_rate(scenario, arm, n, gains="generic"):
+    """(compile s, particle-steps/s) of a vmapped batch of n SMCB rollouts over K_w."""
+    def cost(K_w):
+        ctrl = jaxctrl.controllers.make("smcb", arm, gains=gains, K_w=K_w)
+        traj = jaxctrl.simulate(scenario, ctrl, save_every=10, batched=True)
+        return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
+
+    K_w = jnp.linspace(40.0, 60.0, n)
+    start = time.perf_counter()
+    compiled = jax.jit(jax.vmap(cost)).lower(K_w).compile(jaxctrl.compiler_options())
+    compile_s = time.perf_counter() - start
+    run = _best(lambda: compiled(K_w).block_until_ready())
+    return compile_s, n * scenario.n_steps / run
+
+
+def _stripped_urdf(path):
+    """The URDF without meshes (MuJoCo's importer would look for them)."""
+    text = open(path).read()
+    text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S)
+    return re.sub(r"<collision>.*?</collision>", "", text, flags=re.S)
+
+
+def mujoco_model(path):
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(_stripped_urdf(path))
+    model.opt.timestep = DT
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return model
+
+
+def mujoco_rate(model, steps=2000):
+    """mj_step from a Python loop: steps/s on one core."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    data.ctrl[:] = 0.0
+
+    def loop():
+        for _ in range(steps):
+            mujoco.mj_step(model, data)
+    return steps / _best(loop)
+
+
+def pinocchio_rate(path, steps=2000):
+    """Pinocchio's aba from a Python loop, four per RK4 step: steps/s on one core."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(path)
+    data = model.createData()
+    q, v, tau = pin.neutral(model), np.zeros(model.nv), np.zeros(model.nv)
+
+    def loop():
+        for _ in range(4 * steps):
+            pin.aba(model, data, q, v, tau)
+    return steps / _best(loop)
+
+
+def mjx_rate(model, n, steps=10):
+    """(compile s, particle-steps/s) of a vmapped scan of mjx.step."""
+    from mujoco import mjx
+
+    mx = mjx.put_model(model)
+
+    def rollout(qpos):
+        data = mjx.make_data(mx).replace(qpos=qpos)
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), data, None, length=steps)
+        return data.qpos
+
+    qpos = jnp.zeros((n, model.nq)) + 0.1
+    start = time.perf_counter()
+    compiled = jax.jit(jax.vmap(rollout)).lower(qpos).compile()
+    compile_s = time.perf_counter() - start
+    return compile_s, n * steps / _best(lambda: compiled(qpos).block_until_ready())
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="1,256,1024,4096")
+    parser.add_argument("--t1", type=float, default=0.05)
+    parser.add_argument("--chain-size", type=int, default=256)
+    parser.add_argument("--mjx", action="store_true")
+    parser.add_argument("--out", default="benchmarks/results/any_arm.json")
+    args = parser.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    cores = os.cpu_count() or 1
+    path = jaxctrl.plants.urdf.robot_path("panda")
+    panda = jaxctrl.plants.from_urdf(path)
+    scn = jaxctrl.scenarios.make("joint_tracking", plant=panda, t1=args.t1, torque_limit=False)
+    two = jaxctrl.scenarios.make("two_link_ch3", t1=args.t1)
+    results = dict(machine=machine(), t1=args.t1, dt=DT, cores=cores, sizes={})
+
+    model = mujoco_model(path)
+    results["mujoco_steps_per_s_per_core"] = mujoco_rate(model)
+    results["pinocchio_rk4_steps_per_s_per_core"] = pinocchio_rate(path)
+    print(f"MuJoCo C mj_step: {results['mujoco_steps_per_s_per_core'] / 1e3:.1f} k steps/s per "
+          f"core; Pinocchio aba x4: {results['pinocchio_rk4_steps_per_s_per_core'] / 1e3:.1f} k",
+          flush=True)
+    for n in sizes:
+        row = {}
+        row["compile_s"], row["panda"] = jaxctrl_rate(scn, panda, n)
+        row["two_link_compile_s"], row["two_link"] = jaxctrl_rate(two, two.plant, n, "default")
+        row["vs_mujoco_all_cores"] = row["panda"] / (results["mujoco_steps_per_s_per_core"] * cores)
+        row["vs_pinocchio_all_cores"] = row["panda"] / (
+            results["pinocchio_rk4_steps_per_s_per_core"] * cores)
+        if args.mjx:
+            row["mjx_compile_s"], row["mjx"] = mjx_rate(model, n)
+            row["vs_mjx"] = row["panda"] / row["mjx"]
+        results["sizes"][n] = row
+        print(f"N={n}: " + ", ".join(f"{k} {v:.3g}" for k, v in row.items()), flush=True)
+    chains = {}
+    for link in range(2, 8):
+        arm = jaxctrl.plants.from_urdf(path, tip=f"panda_link{link}")
+        sub = jaxctrl.scenarios.make("joint_tracking", plant=arm, t1=args.t1, torque_limit=False)
+        compile_s, rate = jaxctrl_rate(sub, arm, args.chain_size)
+        chains[arm.n_dof] = dict(compile_s=compile_s, rate=rate)
+        print(f"{arm.n_dof} joints: compile {compile_s:.1f} s, {rate / 1e3:.1f} k particle-steps/s "
+              f"at N = {args.chain_size}", flush=True)
+    results["chains"] = chains
+    print(f"wrote {write_results(results, args.out)}")
+
+
+if __name__ == "__main__":
+    main()
