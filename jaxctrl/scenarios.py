@@ -176,7 +176,7 @@ def _two_link_lab():
 def _joint_tracking(plant=None):
     """Any arm within its limits (`plants.from_urdf`): per joint a sinusoid of 1 rad/s about the
     middle of the position range, its amplitude a quarter of the range, at most 0.5 (rad or m)
-    and at most half the velocity limit; a 10 % step of the effort limit from 1 s; the torque
+    and at most half the velocity limit, started on it (q0, qd0 = q_d(0), qd_d(0)); a 10 % step of the effort limit from 1 s; the torque
     saturated at the effort limits."""
     if plant is None:
         raise ValueError("scenario 'joint_tracking': parameter 'plant' is required (an arm, e.g. "
@@ -203,8 +203,11 @@ def _joint_tracking(plant=None):
     reference = Sinusoids(amplitude[:, None], np.full((n, 1), _TRACKING_OMEGA), phases[:, None],
                           offsets=centre)
     effort = np.where(np.isfinite(effort), effort, 0.0)
+    # the arm starts on the reference, velocity included: a start at rest against a 0.5 rad/s
+    # reference is a transient that saturates the Panda's joints under any corrective gain
+    # that also rejects the step
     spec = dict(plant=plant, reference=reference, q0=centre + amplitude * np.sin(phases),
-                qd0=np.zeros(n), t1=5.0, dt=1e-3, step_percent=10.0, step_of=effort,
+                qd0=amplitude * _TRACKING_OMEGA * np.cos(phases), t1=5.0, dt=1e-3, step_percent=10.0, step_of=effort,
                 max_torque=float(effort.max()) if effort.any() else None)
     if np.all(effort > 0):
         spec["torque_limit"] = effort

@@ -79,6 +79,7 @@ def test_joint_tracking_keeps_to_the_limits():
     assert np.all(np.abs(np.asarray(ref.qd)) <= 0.5 * np.asarray(arm.velocity_limits) + 1e-12)
     assert np.all(np.ptp(np.asarray(ref.q), axis=0) > 0)  # every joint moves
     np.testing.assert_allclose(scn.q0, ref.q[0], atol=1e-12)
+    np.testing.assert_allclose(scn.qd0, ref.qd[0], atol=1e-12)  # starts on the reference
     np.testing.assert_allclose(scn.sampling.torque_limit, arm.effort_limits)
     np.testing.assert_allclose(scn.disturbance(2.0, arm.n_dof), 0.1 * arm.effort_limits)
     np.testing.assert_allclose(scn.disturbance(0.5, arm.n_dof), 0.0)
@@ -145,3 +146,52 @@ def test_cli_urdf_errors_before_compiling(command, capsys):
     assert "--urdf: no such file" in capsys.readouterr().err
     assert main([command, "--urdf", "ur5", "--scenario", "two_link_ch3"]) == 2
     assert "--urdf goes with --scenario joint_tracking" in capsys.readouterr().err
+
+
+def test_default_corrective_gains_are_sized_to_the_arm():
+    """On an arm the thesis never tuned, "default" raises K_w to twice the largest joint
+    acceleration of the 10 % effort step at the middle of the ranges (the reaching condition,
+    with D^-1 from numpy here) and phi to K_w / (1000 /s); PIDSMCB's K_w carries K_d; laws
+    without K_w, and the generic set, keep the generic gains."""
+    arm = plants.robot("panda")
+    lower, upper = np.asarray(arm.position_limits).T
+    D = np.asarray(arm.mass_matrix(jnp.asarray(0.5 * (lower + upper))))
+    largest = np.abs(np.linalg.solve(D, 0.1 * np.asarray(arm.effort_limits))).max()
+    sized, generic = controllers.defaults("smcb", arm), controllers.defaults("smcb", arm, "generic")
+    np.testing.assert_allclose(sized["K_w"], 2.0 * largest, rtol=1e-10)
+    np.testing.assert_allclose(sized["phi"], sized["K_w"] / 1000.0, rtol=1e-12)
+    assert sized["lam"] == generic["lam"] and generic["K_w"] < sized["K_w"]
+    pidsmcb = controllers.defaults("pidsmcb", arm)
+    np.testing.assert_allclose(pidsmcb["K_w"], 2.0 * largest * pidsmcb["Kd"], rtol=1e-10)
+    assert controllers.defaults("pd", arm) == controllers.defaults("pd", arm, "generic")
+
+
+def test_sized_gains_reject_the_step_where_generic_gains_do_not():
+    """The Panda under the 10 % effort step (fingers: 10 N on 15 g): the generic SMCB saturates
+    and loses the arm; the sized default holds it; with lam = 100 it tracks (tail RMS < 1e-2 on
+    every joint, `tune.tracking`)."""
+    arm = plants.robot("panda")
+    scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
+    obj = jaxctrl.tune.objective(scn, "smcb", "lam,K_w,phi", save_every=10)
+    g, s = controllers.defaults("smcb", arm, "generic"), controllers.defaults("smcb", arm)
+    generic, sized, stiff = (jaxctrl.tune.tracking(obj, theta) for theta in
+                             ([g["lam"], g["K_w"], g["phi"]], [s["lam"], s["K_w"], s["phi"]],
+                              [100.0, s["K_w"], s["phi"]]))
+    assert max(generic["tail_rms"]) > 0.5 and not generic["tracks"]
+    assert max(sized["tail_rms"]) < 0.1
+    assert stiff["tracks"] and max(stiff["tail_rms"]) < 1e-2
+    assert max(stiff["peak_torque"]) < 87.0  # inside the effort limits: never saturated
+
+
+@pytest.mark.slow
+def test_cli_tune_urdf_panda_tracks(tmp_path):
+    """The done-when of the any-arm issue: `jaxctrl tune --urdf panda.urdf --controller smcb
+    --scenario joint_tracking` (here PSO alone, its default budget) ends with a law whose tail
+    RMS error is below 1e-2 on every joint under the 10 % step."""
+    path = plants.urdf.robot_path("panda")
+    code = main(["tune", "--urdf", path, "--controller", "smcb", "--scenario", "joint_tracking",
+                 "--tuner", "pso", "--no-progress", "--out", str(tmp_path)])
+    assert code == 0
+    result = json.loads((tmp_path / "result.json").read_text())["pso"]
+    assert result["tracks"] and max(result["tail_rms"]) < 1e-2
+    assert json.loads((tmp_path / "config.json").read_text())["urdf"] == path

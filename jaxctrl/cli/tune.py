@@ -10,7 +10,8 @@ With no arguments: `pidsmcb` on `two_link_ch3` (Kp, Ki, Kd, K_w, phi shared by b
 ISTE over 3 s at 1e-3 s, the 10 % step at 1 s), all four tuners, 300 evaluations each, in the
 box [x/10, 10x] around the default gains (jaxctrl's tuned ones, `--gains thesis` for the
 printed ones, whose box holds no gain that rejects the step). Writes
-DIR/result.json (keyed by tuner name), DIR/config.json, DIR/history.csv and DIR/tuning.png (best cost against
+DIR/result.json (keyed by tuner name; with each best law's tail RMS error per joint over the
+last 20 % of the horizon, its peak torque and `tracks`, `tune.tracking`), DIR/config.json, DIR/history.csv and DIR/tuning.png (best cost against
 evaluations and against wall-clock time), and prints a table.
 """
 
@@ -187,7 +188,10 @@ def cmd_tune(args, usage_error) -> int:
                                  resume=args.resume and Path(checkpoint).is_file(),
                                  progress=not args.no_progress,
                                  progress_every=None if args.no_progress else -(-n_iters // 10))
-    payload = {name: r.as_dict() for name, r in results.items()}
+    from ..tune.tracking import tracking
+
+    checked = {name: tracking(objective, r.best_theta) for name, r in results.items()}
+    payload = {name: {**r.as_dict(), **checked[name]} for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
     config = dict(scenario=args.scenario, urdf=args.urdf, controller=args.controller, gains=args.gains,
                   params=list(objective.params),
@@ -201,17 +205,17 @@ def cmd_tune(args, usage_error) -> int:
     write_csv([dict(tuner=name, **row) for name, r in results.items() for row in history_records(r)],
               out / "history.csv")
     _plot(results, out / "tuning.png")
-    print(table(results, objective.params))
+    print(table(results, objective.params, checked))
     print(f"wrote {out}/result.json, config.json, history.csv, tuning.png")
     return 0
 
 
-def table(results, params) -> str:
-    head = ["tuner", "best cost", "evals", "run s", "compile s", "diverged", *params]
+def table(results, params, checked) -> str:
+    head = ["tuner", "best cost", "tail RMS", "evals", "run s", "compile s", "diverged", *params]
     rows = [head, ["---"] * len(head)]
     for name, r in results.items():
-        rows.append([name, f"{r.best_cost:.5g}", str(r.n_evals), f"{r.wall_s:.2f}",
-                     f"{r.compile_s:.2f}", str(r.n_diverged),
+        rows.append([name, f"{r.best_cost:.5g}", f"{max(checked[name]['tail_rms']):.3g}",
+                     str(r.n_evals), f"{r.wall_s:.2f}", f"{r.compile_s:.2f}", str(r.n_diverged),
                      *[f"{r.best_params[p]:.5g}" if math.isfinite(r.best_params[p]) else "nan"
                        for p in params]])
     return "\n".join("| " + " | ".join(row) + " |" for row in rows)

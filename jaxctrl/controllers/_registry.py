@@ -7,7 +7,8 @@ anything is traced, and builds the controller on the plant's nominal model.
 Gain sets (`gains=`):
 - "default": the gains jaxctrl tuned itself on the thesis scenario where the printed ones do
   not track there (`data/tuned_gains.json`, with the command that produced them), else the
-  printed ones, else the generic ones;
+  printed ones, else the generic ones, with K_w and phi sized to the arm's effort limits where
+  it carries them (an arm from its URDF, `_sized.py`);
 - "thesis": the gains the thesis prints for this controller on this plant (an error where it
   prints none);
 - "generic": the documented generic defaults (they stabilise every plant without disturbance).
@@ -21,6 +22,7 @@ from typing import Callable
 from .._validation import check_choice, check_nonnegative, check_positive, check_unknown
 from ..disturbances import AbstractDisturbance
 from ._base import per_joint
+from ._sized import sized_to_arm
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +52,8 @@ class ControllerSpec:
                                  f"{sorted(self.thesis) or 'no plant'} (use gains='default' "
                                  "or 'generic')")
             return dict(self.thesis[plant_name])
+        if plant_name not in self.thesis and plant_name not in self.tuned:
+            return sized_to_arm(dict(self.generic), plant)
         printed = self.thesis.get(plant_name, self.generic)
         return {**printed, **self.tuned.get(plant_name, {})}
 

@@ -66,11 +66,14 @@ class KinematicTree(AbstractManipulator):
     joint_names: tuple = eqx.field(static=True)
     n_dof: int = eqx.field(static=True)
     name: str = eqx.field(static=True, default="kinematic_tree")
+    # |D(q_c)^-1 u| per joint, u the effort limits, q_c the middle of the position ranges: the
+    # accelerations the limits give, which size the default corrective gains (controllers/_sized)
+    effort_accelerations: tuple | None = eqx.field(static=True, default=None)
 
     def __init__(self, *, masses, coms, inertias, tree_rotations, tree_translations, axes,
                  parents, joint_types, joint_names, gravity_vector=(0.0, 0.0, -9.81),
                  position_limits=None, velocity_limits=None, effort_limits=None,
-                 joint_friction=None, name="kinematic_tree"):
+                 joint_friction=None, name="kinematic_tree", effort_accelerations=None):
         n = len(parents)
         self.n_dof, self.name = n, name
         self.parents, self.joint_types, self.joint_names = (tuple(parents), tuple(joint_types),
@@ -99,6 +102,8 @@ class KinematicTree(AbstractManipulator):
         self.effort_limits = jnp.asarray(nan if effort_limits is None else effort_limits,
                                          dtype=float)
         self.joint_friction = Friction.none(n) if joint_friction is None else joint_friction
+        self.effort_accelerations = (None if effort_accelerations is None
+                                     else tuple(float(a) for a in effort_accelerations))
 
     def __check_init__(self):
         n = self.n_dof

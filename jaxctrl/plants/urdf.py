@@ -166,7 +166,7 @@ def _tree(bodies, gravity, friction, name):
     damping = [_number(getattr(j.dynamics, "damping", None)) if j.dynamics else 0.0 for j in joints]
     coulomb = [_number(getattr(j.dynamics, "friction", None)) if j.dynamics else 0.0 for j in joints]
     inertias = [b["inertia"] for b in bodies]
-    return KinematicTree(
+    fields = dict(
         masses=jnp.asarray([x.mass for x in inertias]),
         coms=jnp.asarray(np.stack([x.com for x in inertias])),
         inertias=jnp.asarray(np.stack([[x.inertia[0, 0], x.inertia[1, 1], x.inertia[2, 2],
@@ -186,6 +186,14 @@ def _tree(bodies, gravity, friction, name):
         joint_names=tuple(j.name for j in joints),
         name=name,
     )
+    tree = KinematicTree(**fields)
+    effort = np.asarray(tree.effort_limits)
+    if not np.all(np.isfinite(effort) & (effort > 0)):
+        return tree
+    lower, upper = np.asarray(tree.position_limits).T
+    centre = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
+    D = np.asarray(tree.mass_matrix(jnp.asarray(centre)))  # eager: no compile at load time
+    return KinematicTree(**fields, effort_accelerations=np.abs(np.linalg.solve(D, effort)))
 
 
 # the arms of example-robot-data (`pip install 'jaxctrl[robots]'`), by name

@@ -33,5 +33,6 @@ from .pso import PSO as PSO
 from . import checkpoint as checkpoint
 from .run import TuneResult as TuneResult
 from .run import run as run
+from .tracking import tracking as tracking
 
 TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}
