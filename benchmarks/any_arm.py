@@ -8,7 +8,9 @@ saved every 10 steps), compile apart, beside:
   the core count (what a process per core reaches);
 - Pinocchio's C++ `aba` from a Python loop, four calls per RK4 step, per core times the cores;
 - MJX on the CPU (`--mjx`: its compile takes minutes), a vmapped `lax.scan` of `mjx.step`.
-It also reports the throughput of sub-chains of the Panda (2 to 7 joints) at one N.
+It also reports the throughput of sub-chains of the Panda (2 to 7 joints) at one N, and the
+time to build a reverse-mode gradient of ISTE on the Panda (`tune.gradients`, the evaluation of
+the Gradient tuner), tracing apart from XLA's compile.
 
     python benchmarks/any_arm.py [--sizes 1,256,1024,4096] [--t1 0.05] [--mjx]
                                  [--out benchmarks/results/any_arm.json]
@@ -58,6 +60,22 @@ def jaxctrl_rate(scenario, arm, n, gains="generic"):
     compile_s = time.perf_counter() - start
     run = _best(lambda: compiled(K_w).block_until_ready())
     return compile_s, n * scenario.n_steps / run
+
+
+def gradient_compile(scenario):
+    """(trace and lower s, compile s, run s) of the reverse-mode ISTE gradient of SMCB's
+    (lam, K_w, phi) on `scenario`, one rollout, as the Gradient tuner evaluates it."""
+    from jaxctrl.tune import _space, batch
+
+    obj = jaxctrl.tune.objective(scenario, "smcb", "lam,K_w,phi", save_every=10)
+    z = obj.encode(jnp.asarray(_space.starting_values(obj.parameters, obj.controller))[None])
+    start = time.perf_counter()
+    lowered = jax.jit(lambda zz: batch._evaluate(obj, zz, 1, "reverse")).lower(z)
+    traced = time.perf_counter()
+    compiled = batch._compile(lowered, obj)
+    compiled_at = time.perf_counter()
+    run = _best(lambda: jax.block_until_ready(compiled(z)), repeats=2)
+    return traced - start, compiled_at - traced, run
 
 
 def _stripped_urdf(path):
@@ -165,6 +183,11 @@ def main():
         print(f"{arm.n_dof} joints: compile {compile_s:.1f} s, {rate / 1e3:.1f} k particle-steps/s "
               f"at N = {args.chain_size}", flush=True)
     results["chains"] = chains
+    trace_s, compile_s, run_s = gradient_compile(
+        jaxctrl.scenarios.make("joint_tracking", plant=panda, t1=args.t1))
+    results["reverse_gradient"] = dict(trace_s=trace_s, compile_s=compile_s, run_s=run_s)
+    print(f"reverse-mode ISTE gradient on the Panda: trace {trace_s:.1f} s, compile "
+          f"{compile_s:.1f} s, run {run_s:.2f} s ({args.t1} s horizon)", flush=True)
     print(f"wrote {write_results(results, args.out)}")
 
 

@@ -17,12 +17,9 @@ from jaxctrl.disturbances import perturb_parameters
 pin = pytest.importorskip("pinocchio")
 ROBOTS = Path(importlib.metadata.distribution("example-robot-data").locate_file(
     "cmeel.prefix/share/example-robot-data/robots"))
-ARMS = {
-    "panda": "panda_description/urdf/panda.urdf",  # 7 + 2 prismatic fingers, one a mimic
-    "ur5": "ur_description/urdf/ur5_robot.urdf",
-    "kinova": "kinova_description/robots/kinova.urdf",  # continuous joints
-    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
-}
+# every arm of `plants.ROBOTS` (the Panda: 7 + 2 prismatic fingers, one a mimic; the Kinova:
+# continuous joints); the Panda and the UR5 in the default suite, the others with -m slow
+ARMS = dict(jaxctrl.plants.ROBOTS)
 
 
 def _pinocchio_q(model, q):
@@ -136,6 +133,34 @@ def test_text_source_sub_chain_and_errors():
         jaxctrl.plants.from_urdf("no/such/arm.urdf")
     with pytest.raises(ValueError, match="'gravity' must be a 3-vector"):
         jaxctrl.plants.from_urdf(text, gravity=(0.0, -9.81))
+    with pytest.raises(ValueError, match="not a URDF robot yourdfpy can read"):
+        jaxctrl.plants.from_urdf("<robot></robot>")  # ur3.urdf of example-robot-data is this
+
+
+MASSLESS_TIP = """<robot name="massless_tip">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0.1 0 0.2"/><mass value="1.5"/>
+    <inertia ixx="0.02" iyy="0.03" izz="0.01" ixy="0.001" ixz="0" iyz="0.002"/></inertial></link>
+  <link name="foot"><inertial><origin xyz="0 0 0.05" rpy="0.3 0 0.2"/><mass value="0"/>
+    <inertia ixx="0.004" iyy="0.006" izz="0.002" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="hip" type="revolute"><parent link="base"/><child link="arm"/>
+    <axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="3"/></joint>
+  <joint name="ankle" type="fixed"><parent link="arm"/><child link="foot"/>
+    <origin xyz="0 0 0.4"/></joint>
+</robot>"""
+
+
+def test_a_massless_link_keeps_its_rotational_inertia():
+    """A link of mass 0 with an inertia tensor (the feet of example-robot-data's Bolt) adds
+    its rotational inertia to the body it is fixed to, as Pinocchio does."""
+    arm = jaxctrl.plants.from_urdf(MASSLESS_TIP)
+    model = pin.buildModelFromXML(MASSLESS_TIP)
+    q = np.array([0.7])
+    D = np.asarray(arm.mass_matrix(jnp.asarray(q)))
+    _close(D, pin.crba(model, model.createData(), q), rtol=1e-12)
+    without = jaxctrl.plants.from_urdf(MASSLESS_TIP.replace('iyy="0.006"', 'iyy="0"').replace(
+        'ixx="0.004"', 'ixx="0"').replace('izz="0.002"', 'izz="0"'))
+    assert float(D[0, 0] - without.mass_matrix(jnp.asarray(q))[0, 0]) > 1e-3  # it counts
 
 
 def test_jit_vmap_grad_and_perturbed_parameters():
@@ -160,3 +185,45 @@ def test_jit_vmap_grad_and_perturbed_parameters():
     assert Ds.shape == (4, n, n) and float(jnp.std(Ds[:, 0, 0])) > 0
     for D in np.asarray(Ds):
         np.testing.assert_allclose(D, D.T, atol=1e-12)
+
+
+def _every_urdf():
+    return sorted(str(p.relative_to(ROBOTS)) for p in ROBOTS.rglob("*.urdf"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("relative", _every_urdf())
+def test_every_urdf_of_example_robot_data(relative):
+    """Every URDF of example-robot-data (arms, hands, and the legged and humanoid trees with
+    their base fixed, as Pinocchio's `buildModelFromUrdf` takes them without a root joint)
+    loads or is refused with a ValueError that says why; up to 18 joints, D, the inverse
+    dynamics and the forward dynamics equal Pinocchio's to 1e-10, joints matched by name (q
+    follows the file's depth-first order; Pinocchio may order a tree's branches otherwise)."""
+    path = str(ROBOTS / relative)
+    try:
+        arm = jaxctrl.plants.from_urdf(path, friction=False)
+    except ValueError as err:
+        assert "from_urdf:" in str(err)
+        pytest.skip(f"refused: {err}")
+    if arm.n_dof > 18:
+        pytest.skip(f"{arm.n_dof} joints: compiling its unrolled recursions takes minutes")
+    model = pin.buildModelFromUrdf(path)
+    data = model.createData()
+    assert sorted(arm.joint_names) == sorted(model.names[1:])
+    order = [model.joints[model.getJointId(name)].idx_v for name in arm.joint_names]
+
+    def to_pinocchio(v):
+        out = np.zeros(model.nv)
+        out[order] = v
+        return out
+
+    evaluate = jax.jit(lambda a, q, qd, qdd, tau: (
+        a.mass_matrix(q), a.inverse_dynamics(q, qd, qdd), a.forward_dynamics(q, qd, tau)))
+    for q, qd, qdd in _states(arm.n_dof, count=2, seed=5):
+        tau = np.random.default_rng(4).normal(size=arm.n_dof)
+        D, inverse, forward = evaluate(arm, *(jnp.asarray(x) for x in (q, qd, qdd, tau)))
+        qp = _pinocchio_q(model, to_pinocchio(q))
+        M = pin.crba(model, data, qp)
+        _close(D, (np.triu(M) + np.triu(M, 1).T)[np.ix_(order, order)])
+        _close(inverse, pin.rnea(model, data, qp, to_pinocchio(qd), to_pinocchio(qdd))[order])
+        _close(forward, pin.aba(model, data, qp, to_pinocchio(qd), to_pinocchio(tau))[order])

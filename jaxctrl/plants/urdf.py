@@ -88,11 +88,19 @@ def _parse(source):
     options = dict(build_scene_graph=False, load_meshes=False, build_collision_scene_graph=False,
                    load_collision_meshes=False)
     if isinstance(source, (str, os.PathLike)) and os.path.isfile(source):
-        return yourdfpy.URDF.load(os.fspath(source), **options).robot
+        return _load(yourdfpy, os.fspath(source), os.fspath(source), options)
     if isinstance(source, str) and source.lstrip().startswith("<"):
-        return yourdfpy.URDF.load(io.StringIO(source), **options).robot
+        return _load(yourdfpy, io.StringIO(source), "the URDF text", options)
     raise ValueError(f"from_urdf: parameter 'source' must be a path to a URDF file or its XML "
                      f"text, got {str(source)[:80]!r} (no such file)")
+
+
+def _load(yourdfpy, source, label, options):
+    try:
+        return yourdfpy.URDF.load(source, **options).robot
+    except Exception as err:  # yourdfpy raises what its XML reader meets (KeyError, lxml errors)
+        raise ValueError(f"from_urdf: {label} is not a URDF robot yourdfpy can read "
+                         f"({type(err).__name__}: {err})") from err
 
 
 def _root(links, joints, root):
@@ -128,11 +136,15 @@ class _Inertia:
 
     def add(self, inertial, T):
         """Add a link's <inertial>, the link's frame placed in the body's by T (4x4)."""
-        if inertial is None or not inertial.mass:
+        if inertial is None:
             return
         T_in = T @ np.asarray(inertial.origin if inertial.origin is not None else np.eye(4))
-        R, c, m = T_in[:3, :3], T_in[:3, 3], float(inertial.mass)
-        inertia = R @ np.asarray(inertial.inertia, dtype=float) @ R.T
+        R, c, m = T_in[:3, :3], T_in[:3, 3], float(inertial.mass or 0.0)
+        inertia = R @ np.asarray(inertial.inertia if inertial.inertia is not None
+                                 else np.zeros((3, 3)), dtype=float) @ R.T
+        if m == 0.0:  # a massless link's rotational inertia still counts (as in Pinocchio)
+            self.inertia = self.inertia + inertia
+            return
         total = self.mass + m
         com = (self.mass * self.com + m * c) / total
         self.inertia = (_shifted(self.inertia, self.mass, self.com - com)
@@ -193,7 +205,13 @@ def _tree(bodies, gravity, friction, name):
     lower, upper = np.asarray(tree.position_limits).T
     centre = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
     D = np.asarray(tree.mass_matrix(jnp.asarray(centre)))  # eager: no compile at load time
-    return KinematicTree(**fields, effort_accelerations=np.abs(np.linalg.solve(D, effort)))
+    try:  # a massless sub-chain leaves D singular: then no sizing (controllers/_sized.py)
+        accelerations = np.abs(np.linalg.solve(D, effort))
+    except np.linalg.LinAlgError:
+        return tree
+    if not np.all(np.isfinite(accelerations)):
+        return tree
+    return KinematicTree(**fields, effort_accelerations=accelerations)
 
 
 # the arms of example-robot-data (`pip install 'jaxctrl[robots]'`), by name
