@@ -258,8 +258,7 @@ class KinematicTree(AbstractManipulator):
         return [x[i] for i in range(self.n_dof)]
 
     def _vector(self, entries, like):
-        zero = jnp.zeros_like(like[0])
-        return kernels.vector([e + zero if sp.constant(e) else e for e in entries])
+        return kernels.vector(_lifted(entries, like))
 
     def inverse_dynamics(self, q, qd, qdd):
         """tau = D(q) qdd + C(q, qd) qd + G(q) (friction excluded), by RNEA."""
@@ -326,8 +325,7 @@ class KinematicTree(AbstractManipulator):
         h = self._rnea(joints, self._entries(qd))  # C qd + G
         F = self.friction(qd)
         rhs = [tau[i] - h[i] - F[i] for i in range(self.n_dof)]
-        zero = jnp.zeros_like(q[0])
-        D = [[e + zero if sp.constant(e) else e for e in row] for row in self._crba(joints)]
+        D = [_lifted(row, q) for row in self._crba(joints)]
         return kernels.joined(kernels.cholesky_solve_entries(D, rhs))
 
 
@@ -340,5 +338,11 @@ def _inertia_times(body, w, v):
 def _matrix(rows, like):
     """D from its entries: a positive-definite `kernels.Small` with "small_linalg", else the
     array."""
+    return kernels.spd_entries([_lifted(row, like) for row in rows])
+
+
+def _lifted(entries, like):
+    """The entries with trace-time constants (Python floats of the folded geometry) made arrays
+    of `like`'s dtype and batch."""
     zero = jnp.zeros_like(like[0])
-    return kernels.spd_entries([[e + zero if sp.constant(e) else e for e in row] for row in rows])
+    return [e + zero if sp.constant(e) else e for e in entries]
