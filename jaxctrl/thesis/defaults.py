@@ -25,7 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-TRACKS = 1e-2  # rad (m for the OTDIRM's prismatic joint): tail RMS error of "tracks"
+# TRACKS: 1e-2 rad (m for the OTDIRM's prismatic joint), the tail RMS error of "tracks"
+from ..tune.tracking import TRACKS, trajectory_tracking
+
 RESOLVED = 1.5  # peak-torque ratio between dt and dt / 10 of a loop the step resolves
 
 _ARM_PID = "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4"
@@ -72,12 +74,8 @@ def tail_rms(scenario_name, controller, gains="default", dt_factor=1.0, **given)
     if dt_factor != 1.0:
         scn = scenarios.make(scenario_name, dt=scn.dt * dt_factor)
     ctrl = controllers.make(controller, scn.plant, gains=gains, **given)
-    traj = simulate(scn, ctrl, save_every=10)
-    e = np.asarray(traj.error)
-    if int(traj.status) != 0 or not np.all(np.isfinite(e)):
-        return [float("inf")] * e.shape[1], float("inf")
-    tail = e[int(0.8 * len(e)):]
-    return np.sqrt(np.mean(tail**2, axis=0)).tolist(), float(np.abs(np.asarray(traj.tau)).max())
+    checked = trajectory_tracking(simulate(scn, ctrl, save_every=10))
+    return checked["tail_rms"], max(checked["peak_torque"])
 
 
 def _data_path() -> Path:

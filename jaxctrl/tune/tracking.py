@@ -6,7 +6,7 @@ A cost such as ISTE ranks gains; a control engineer also asks whether the best o
     tail_rms[i] = sqrt(mean over the last 20 % of the horizon of e_i(t)^2)    (rad, m)
     peak_torque[i] = max_t |tau_i(t)|
 
-with `tracks` = every tail_rms below `TRACKS` (1e-2, the threshold of `thesis.defaults`).
+with `tracks` = every tail_rms below `TRACKS` (1e-2, also the threshold of `thesis.defaults`).
 """
 
 from __future__ import annotations
@@ -18,15 +18,9 @@ TRACKS = 1e-2
 TAIL = 0.2
 
 
-def tracking(objective, theta) -> dict:
-    """{"tail_rms": [per joint], "peak_torque": [per joint], "tracks": bool} of theta (natural
-    values, the order of `objective.params`); inf where the rollout fails."""
-    from ..simulate import simulate
-
-    scenario = jax.tree_util.tree_map(lambda x: x[0], objective.scenarios)
-    controller = objective.controller_for(np.asarray(theta, dtype=float))
-    traj = simulate(scenario, controller, solver=objective.solver,
-                    save_every=objective.save_every, dtype=objective.dtype)
+def trajectory_tracking(traj) -> dict:
+    """{"tail_rms", "peak_torque", "tracks"} of a Trajectory (module doc); inf where the
+    rollout failed."""
     e, tau = np.asarray(traj.error), np.asarray(traj.tau)
     if int(traj.status) != 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(tau))):
         inf = [float("inf")] * e.shape[1]
@@ -35,3 +29,14 @@ def tracking(objective, theta) -> dict:
     rms = np.sqrt(np.mean(tail**2, axis=0))
     return dict(tail_rms=rms.tolist(), peak_torque=np.abs(tau).max(axis=0).tolist(),
                 tracks=bool(np.all(rms < TRACKS)))
+
+
+def tracking(objective, theta) -> dict:
+    """`trajectory_tracking` of theta (natural values, the order of `objective.params`) on the
+    objective's first scenario."""
+    from ..simulate import simulate
+
+    scenario = jax.tree_util.tree_map(lambda x: x[0], objective.scenarios)
+    controller = objective.controller_for(np.asarray(theta, dtype=float))
+    return trajectory_tracking(simulate(scenario, controller, solver=objective.solver,
+                                        save_every=objective.save_every, dtype=objective.dtype))
