@@ -1,4 +1,6 @@
-"""Statistics of the thesis's comparisons: one-way ANOVA (Fig 3.15, MATLAB `anova1`).
+"""Statistics of the thesis's comparisons: one-way ANOVA (Fig 3.15, MATLAB `anova1`), and
+the rank tests that compare tuners or controllers over seeds and levels (`wilcoxon`,
+`friedman`: `jaxctrl._rank_tests`).
 
     F = (SS_between / (k - 1)) / (SS_within / (N - k)),   p = P(F_{k-1, N-k} > F)
 
@@ -14,6 +16,10 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import betainc
+
+from ._rank_tests import RankTest as RankTest
+from ._rank_tests import friedman as friedman
+from ._rank_tests import wilcoxon as wilcoxon
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,6 +17,7 @@ evaluations and against wall-clock time), and prints a table.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from pathlib import Path
@@ -28,7 +29,7 @@ POPULATION = {"pso": 20, "ga": 20, "nelder_mead": 4, "gradient": 4}
 
 def add_parser(sub, usage_error):
     from .. import controllers, scenarios
-    from ..tune import COSTS, TUNERS
+    from ..tune import ALL_COSTS, TUNERS
 
     p = sub.add_parser("tune", help="tune a controller's gains with PSO, GA, Nelder-Mead, gradients")
     p.add_argument("--scenario", default=None, choices=scenarios.names(), metavar="S",
@@ -42,8 +43,11 @@ def add_parser(sub, usage_error):
     p.add_argument("--params", default=None, metavar="a,b,c",
                    help="gains to tune (Kp: all joints, Kp[0]: one joint; default: pidsmcb's "
                         "Kp,Ki,Kd,K_w,phi, else every gain of the controller)")
-    p.add_argument("--cost", default=DEFAULTS["cost"], choices=list(COSTS), metavar="J",
-                   help=f"one of {', '.join(COSTS)} (default iste)")
+    p.add_argument("--cost", default=DEFAULTS["cost"], metavar="J[,J...]",
+                   help=f"one of {', '.join(ALL_COSTS)} (default iste); two or more (iste,tv): "
+                        "the trade-off front, written to front.json, front.csv, front.png")
+    p.add_argument("--weights", type=int, default=16, metavar="W",
+                   help="with several costs: the weights of the scalarisation sweep (default 16)")
     p.add_argument("--tuner", default=DEFAULTS["tuner"], metavar="T,...",
                    help=f"comma list of {', '.join(TUNERS)} (default all four)")
     p.add_argument("--budget", type=int, default=DEFAULTS["budget"], metavar="EVALS",
@@ -65,6 +69,21 @@ def add_parser(sub, usage_error):
     p.add_argument("--checkpoint-every", type=int, default=5, metavar="K",
                    help="iterations between checkpoints (default 5)")
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
+    p.add_argument("--max-torque", default=None, metavar="N[,N...]",
+                   help="constraint: peak |tau| per joint (N m, one value or one per joint)")
+    p.add_argument("--max-torque-rate", type=float, default=None, metavar="R",
+                   help="constraint: the torque's total variation per second (N m/s)")
+    p.add_argument("--constraint", action="append", default=[], metavar="max_error=E[@T]",
+                   help="constraint: |q_d - q| <= E (rad) after T s (default 0); repeatable")
+    p.add_argument("--step-tolerance", type=float, default=0.1, metavar="REL",
+                   help="the step check: largest relative change of the best cost between dt "
+                        "and dt/10 (default 0.1)")
+    p.add_argument("--torque-tolerance", type=float, default=0.5, metavar="REL",
+                   help="the step check: largest relative change of the peak torque (default 0.5)")
+    p.add_argument("--resolve-steps", action=argparse.BooleanOptionalAction, default=True,
+                   help="re-run every evaluation at dt/2 and treat a point whose cost or peak "
+                        "torque moves beyond the tolerances as infeasible, so that the tuners "
+                        "keep to optima the integrator resolves (default on; about 3x the work)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", default=None, metavar="HOST:PORT",
                    help="run as one of several processes (JAX's multi-controller model): the "
@@ -114,10 +133,49 @@ def build_objective(args, usage_error):
     if params is None:
         params = (DEFAULTS["params"] if args.controller == "pidsmcb"
                   else ",".join(controllers.gain_names(args.controller)))
-    save_every = 10 if scenario.n_steps % 10 == 0 else 1
-    return tune.objective(scenario, args.controller, params, cost=args.cost,
-                          bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every,
-                          controller_options=dict(gains=args.gains))
+    limits = parse_constraints(args, usage_error)
+    # a torque constraint is checked at every step (peaks between samples count)
+    save_every = 1 if limits or scenario.n_steps % 10 else 10
+    try:
+        return tune.objective(scenario, args.controller, params, cost=args.cost,
+                              bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every,
+                              controller_options=dict(gains=args.gains), constraints=limits,
+                              resolve_steps=args.resolve_steps,
+                              step_tolerances=(args.step_tolerance, args.torque_tolerance))
+    except ValueError as err:
+        if "step disturbance" in str(err):  # an unreachable limit: a usage error, before the run
+            raise usage_error(f"--max-torque: {err}") from None
+        raise
+
+
+def parse_constraints(args, usage_error) -> dict:
+    """{"max_torque": ..., "max_torque_rate": ..., "max_error": (E, after)} from the flags."""
+    limits = {}
+    if args.max_torque is not None:
+        try:
+            values = [float(v) for v in args.max_torque.split(",")]
+        except ValueError:
+            raise usage_error(f"--max-torque expects N or N,N,... (N m), got {args.max_torque!r}") from None
+        if not all(math.isfinite(v) and v > 0 for v in values):
+            raise usage_error(f"--max-torque must be positive, got {args.max_torque!r}")
+        limits["max_torque"] = values
+    if args.max_torque_rate is not None:
+        if not (math.isfinite(args.max_torque_rate) and args.max_torque_rate > 0):
+            raise usage_error(f"--max-torque-rate must be positive, got {args.max_torque_rate}")
+        limits["max_torque_rate"] = args.max_torque_rate
+    for item in args.constraint:
+        name, _, rest = item.partition("=")
+        value, _, after = rest.partition("@")
+        try:
+            if name.strip() != "max_error":
+                raise ValueError
+            e, t = float(value), float(after) if after else 0.0
+        except ValueError:
+            raise usage_error(f"--constraint expects max_error=E[@T], got {item!r}") from None
+        if not (math.isfinite(e) and e > 0 and math.isfinite(t) and t >= 0):
+            raise usage_error(f"--constraint max_error needs E > 0 and T >= 0, got {item!r}")
+        limits["max_error"] = (e, t)
+    return limits
 
 
 def make_tuner(name, population):
@@ -140,6 +198,8 @@ def _plot(results, path):
 
 
 def cmd_tune(args, usage_error) -> int:
+    import sys
+
     import jax
 
     from .. import tune
@@ -147,9 +207,17 @@ def cmd_tune(args, usage_error) -> int:
     from . import checks as check
 
     names = parse_names("--tuner", args.tuner, list(tune.TUNERS), "tuners", usage_error)
+    costs = parse_names("--cost", args.cost, list(tune.ALL_COSTS), "costs", usage_error)
+    if len(set(costs)) != len(costs):
+        raise usage_error(f"--cost names a cost twice: {args.cost!r}")
+    args.cost = costs[0] if len(costs) == 1 else ",".join(costs)
     check.at_least("--seed", args.seed, 0)
     check.at_least("--budget", args.budget, 1)
     check.output_dir("--out", args.out)
+    for flag in ("--step-tolerance", "--torque-tolerance"):
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if not (math.isfinite(value) and value > 0):
+            raise usage_error(f"{flag} must be > 0, got {value}")
     if args.checkpoint:
         check.output_file("--checkpoint", f"{args.checkpoint}.{names[0]}")
     if args.population is not None and args.population < 2:
@@ -168,6 +236,14 @@ def cmd_tune(args, usage_error) -> int:
             if Path(f"{args.checkpoint}.{n}").is_file():
                 read_header(f"{args.checkpoint}.{n}")
     objective = build_objective(args, usage_error)
+    if len(costs) > 1:
+        from .front import cmd_front
+
+        population_tuners = [n for n in names if n != "gradient"]
+        if not population_tuners:
+            raise usage_error("--cost with several costs needs a population tuner "
+                              "(--tuner pso, ga or nelder_mead)")
+        return cmd_front(args, objective, population_tuners[0], usage_error)
     tuners = {n: make_tuner(n, args.population) for n in names}
     for name, tuner in tuners.items():
         size = tuner.population_size(objective.dim)
@@ -187,15 +263,25 @@ def cmd_tune(args, usage_error) -> int:
                                  checkpoint_every=args.checkpoint_every if checkpoint else None,
                                  resume=args.resume and Path(checkpoint).is_file(),
                                  progress=not args.no_progress,
-                                 progress_every=None if args.no_progress else -(-n_iters // 10))
+                                 progress_every=None if args.no_progress else -(-n_iters // 10),
+                                 step_check=False)
+    from ..tune.step_check import advice, step_check
     from ..tune.tracking import tracking
 
     checked = {name: tracking(objective, r.best_theta) for name, r in results.items()}
+    for name, r in results.items():
+        r.step_check = step_check(objective, r.best_theta, cost_tolerance=args.step_tolerance,
+                                  torque_tolerance=args.torque_tolerance)
+        warning = advice(name, r.step_check)
+        if warning:
+            print(warning, file=sys.stderr)
     payload = {name: {**r.as_dict(), **checked[name]} for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
     config = dict(scenario=args.scenario, urdf=args.urdf, controller=args.controller, gains=args.gains,
                   params=list(objective.params),
                   cost=args.cost, budget=args.budget, seed=args.seed,
+                  constraints=parse_constraints(args, usage_error),
+                  resolve_steps=args.resolve_steps,
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
                   bounds={p: [float(a), float(b)] for p, a, b in
                           zip(objective.params, objective.lo, objective.hi)})
@@ -211,11 +297,15 @@ def cmd_tune(args, usage_error) -> int:
 
 
 def table(results, params, checked) -> str:
-    head = ["tuner", "best cost", "tail RMS", "evals", "run s", "compile s", "diverged", *params]
+    head = ["tuner", "best cost", "tail RMS", "peak tau", "resolved", "evals", "run s",
+            "compile s", "diverged", "infeasible", *params]
     rows = [head, ["---"] * len(head)]
     for name, r in results.items():
+        resolved = "-" if r.step_check is None else ("yes" if r.step_check["resolved"] else "NO")
         rows.append([name, f"{r.best_cost:.5g}", f"{max(checked[name]['tail_rms']):.3g}",
+                     f"{max(checked[name]['peak_torque']):.4g}", resolved,
                      str(r.n_evals), f"{r.wall_s:.2f}", f"{r.compile_s:.2f}", str(r.n_diverged),
+                     str(r.n_infeasible),
                      *[f"{r.best_params[p]:.5g}" if math.isfinite(r.best_params[p]) else "nan"
                        for p in params]])
     return "\n".join("| " + " | ".join(row) + " |" for row in rows)

@@ -15,6 +15,10 @@ Any controller Module can be tuned, registered or your own, by name or by select
 
 Tuners: `PSO` (2.6)-(2.7), `GA` (2.2.3, real or binary coded), `NelderMead` (fminsearch,
 multi-start), `Gradient` (optax through the solver), `Evosax` (any evosax strategy).
+
+Limits on the closed loop (`constraints`: peak torque, torque rate, settling error, any
+margin) enter `objective(..., constraints=...)`; `run` re-runs every best point at dt/2 and
+dt/10 (`step_check`).
 """
 
 from ._base import AbstractTuner as AbstractTuner
@@ -34,5 +38,11 @@ from . import checkpoint as checkpoint
 from .run import TuneResult as TuneResult
 from .run import run as run
 from .tracking import tracking as tracking
+from . import constraints as constraints
+from .step_check import step_check as step_check
+from .pareto import Front as Front
+from .pareto import pareto as pareto
+from .pareto import non_dominated as non_dominated
+from .objective import ALL_COSTS as ALL_COSTS
 
 TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}

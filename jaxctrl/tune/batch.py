@@ -91,7 +91,8 @@ def _chunked_values(f, fast, f_batched=None):
         chunks, size = _chunk_shape(zs.shape[0], fast)
         if chunks == 1:
             return (per_row(zs),)
-        return (lax.map(per_row, zs.reshape((chunks, size) + zs.shape[1:])).reshape(-1),)
+        out = lax.map(per_row, zs.reshape((chunks, size) + zs.shape[1:]))
+        return (out.reshape((chunks * size,) + out.shape[2:]),)
 
     return values
 

@@ -12,6 +12,7 @@ one vmapped call, and averages them (`aggregate="mean"`) or takes the worst (`"m
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable, Optional, Union
 
 import equinox as eqx
@@ -28,11 +29,21 @@ from ..disturbances import StepDisturbance, perturb_parameters
 from ..scenarios import Scenario
 from ..simulate import simulate
 from . import _space
+from . import constraints as _constraints
 
 COSTS = {"iate": _metrics.iate, "ise": _metrics.ise, "iste": _metrics.iste,
          "ist2e": _metrics.ist2e, "iae": _metrics.iae}
+# costs of the control effort, summed over the joints: TV (4.95, chattering), the 2-norm of the
+# input, the peak torque; with the error integrals above they make the costs of a front
+EFFORT_COSTS = {
+    "tv": lambda traj: jnp.sum(_metrics.total_variation(traj.ts, traj.tau)),
+    "u2": lambda traj: jnp.sum(_metrics.input_2norm(traj.ts, traj.tau)),
+    "peak_torque": lambda traj: jnp.max(jnp.abs(traj.tau)),
+}
+ALL_COSTS = (*COSTS, *EFFORT_COSTS)
 _OPTIONS = ("gains", "controller_options", "uncertainty", "n_uncertain", "disturbance_levels",
-            "aggregate", "save_every", "solver", "seed", "dtype", "autodiff", "fast_paths")
+            "aggregate", "save_every", "solver", "seed", "dtype", "autodiff", "fast_paths",
+            "constraints", "resolve_steps", "step_tolerances")
 
 
 class Objective(eqx.Module):
@@ -61,6 +72,9 @@ class Objective(eqx.Module):
     fast_paths: _fast_paths.FastPaths = eqx.field(static=True, default=_fast_paths.FastPaths())
     # set by the batch evaluation that vmaps this objective (`simulate(batched=...)`)
     batched: bool = eqx.field(static=True, default=False)
+    constraints: tuple = ()  # of tune.constraints.Constraint (the feasibility rule there)
+    # (cost, peak torque) tolerances of the dt/2 re-run of every evaluation; None: no re-run
+    resolve_steps: Optional[tuple] = eqx.field(static=True, default=None)
 
     @property
     def params(self) -> tuple[str, ...]:
@@ -98,17 +112,54 @@ class Objective(eqx.Module):
         return _space.named(self.parameters, theta)
 
     def controller_for(self, theta):
+        check_theta(self, theta)
         return _space.apply(self.parameters, self.controller, theta)
 
-    def _one(self, scenario, controller):
-        traj = simulate(scenario, controller, solver=self.solver, save_every=self.save_every,
-                        dtype=self.dtype, autodiff=self.autodiff, fast_paths=self.fast_paths,
-                        batched=self.batched or self.n_scenarios > 1)
+    @property
+    def n_costs(self) -> int:
+        """1, or the number of costs of a front's objective (its value is then a vector)."""
+        return len(self.cost) if isinstance(self.cost, tuple) else 1
+
+    @property
+    def cost_names(self) -> tuple:
+        if isinstance(self.cost, tuple):
+            return self.cost
+        return (self.cost if isinstance(self.cost, str) else "cost",)
+
+    def cost_of(self, traj) -> Array:
+        """The cost (or costs) of one trajectory, +inf where it failed, before the
+        constraints."""
         if callable(self.cost):
             value = jnp.asarray(self.cost(traj))
+        elif isinstance(self.cost, tuple):
+            value = jnp.stack([_named_cost(name, traj) for name in self.cost])
         else:
-            value = jnp.sum(COSTS[self.cost](traj.ts, traj.error))
-        return jnp.where(traj.ok & jnp.isfinite(value), value, jnp.inf)
+            value = _named_cost(self.cost, traj)
+        return jnp.where(traj.ok & jnp.all(jnp.isfinite(value)), value, jnp.inf)
+
+    def _rollout(self, scenario, controller, factor=1):
+        """The rollout at dt / factor, sampled at the same times."""
+        if factor != 1:
+            scenario = dataclasses.replace(scenario, dt=scenario.dt / factor)
+        return simulate(scenario, controller, solver=self.solver,
+                        save_every=self.save_every * factor, dtype=self.dtype,
+                        autodiff=self.autodiff, fast_paths=self.fast_paths,
+                        batched=self.batched or self.n_scenarios > 1)
+
+    def _one(self, scenario, controller):
+        traj = self._rollout(scenario, controller)
+        cost = self.cost_of(traj)
+        margins = [c.margin(traj) for c in self.constraints]
+        if self.resolve_steps is not None:
+            # the step rule: a point whose cost or peak torque moves at dt/2 is infeasible
+            half = self._rollout(scenario, controller, 2)
+            cost_half = self.cost_of(half)
+            cost = jnp.where(jnp.isfinite(cost_half), cost, jnp.inf)
+            for (a, b), tol in zip(((cost, cost_half), (_peak(traj), _peak(half))),
+                                   self.resolve_steps):
+                change = jnp.abs(a - b) / jnp.maximum(jnp.abs(b), jnp.finfo(b.dtype).tiny)
+                margins.append(1.0 - jnp.where(jnp.isfinite(change), change, 0.0) / tol)
+        return _constraints.penalised(cost, margins)
 
     def per_scenario(self, theta) -> Array:
         """The cost on each scenario of the batch, (n_scenarios,)."""
@@ -121,10 +172,11 @@ class Objective(eqx.Module):
 
     def __call__(self, theta) -> Array:
         costs = self.per_scenario(theta)
-        return jnp.max(costs) if self.aggregate == "max" else jnp.mean(costs)
+        return jnp.max(costs, axis=0) if self.aggregate == "max" else jnp.mean(costs, axis=0)
 
     def search_cost(self, z) -> Array:
         """J at search coordinates z (the tuners' view)."""
+        check_theta(self, z)
         return self(self.decode(z))
 
     def describe(self) -> str:
@@ -139,7 +191,9 @@ class Objective(eqx.Module):
         return repr((self.label, digest.hexdigest()[:16], self.params, np.asarray(self.lo).tolist(),
                      np.asarray(self.hi).tolist(), repr(self.cost), self.aggregate,
                      self.n_scenarios, self.scenarios.name, self.scenarios.t1,
-                     self.scenarios.dt))
+                     self.scenarios.dt,
+                     [(c.name, np.asarray(c.limit).tolist(), c.after) for c in self.constraints],
+                     self.resolve_steps))
 
 
 class FunctionObjective(eqx.Module):
@@ -190,6 +244,7 @@ class FunctionObjective(eqx.Module):
         return self.encode(jnp.clip(self.start, self.lo, self.hi))
 
     def __call__(self, theta) -> Array:
+        check_theta(self, theta)
         value = jnp.asarray(self.fn(theta))
         return jnp.where(jnp.isfinite(value), value, jnp.inf)
 
@@ -199,6 +254,26 @@ class FunctionObjective(eqx.Module):
     def describe(self) -> str:
         return repr((getattr(self.fn, "__qualname__", repr(self.fn)), self.params,
                      np.asarray(self.lo).tolist(), np.asarray(self.hi).tolist()))
+
+
+def _named_cost(name, traj):
+    if name in COSTS:
+        return jnp.sum(COSTS[name](traj.ts, traj.error))
+    return EFFORT_COSTS[name](traj)
+
+
+def _peak(traj):
+    return jnp.max(jnp.abs(traj.tau))
+
+
+def check_theta(objective, theta) -> None:
+    """A theta (or z) must be (dim,): one value per tuned element. Shapes are static, so this
+    runs once per trace, never per evaluation."""
+    shape = jnp.shape(theta)
+    if shape != (objective.dim,):
+        raise ValueError(f"tune.objective: theta must have shape ({objective.dim},), one value per "
+                         f"tuned element of {list(objective.params)}, got shape {shape} (a "
+                         "population of thetas goes to tune.evaluate)")
 
 
 def _robust_batch(scenario: Scenario, uncertainty, n_uncertain, levels, seed) -> list[Scenario]:
@@ -277,7 +352,10 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
           tuned on its own and `best_params[name]` has the leaf's shape.
         Either is resolved here, once, to leaf positions written with `eqx.tree_at`: nothing
         is rebuilt per evaluation.
-    cost: "iate", "ise", "iste", "ist2e" (2.5), "iae", or a function Trajectory -> scalar.
+    cost: "iate", "ise", "iste", "ist2e" (2.5), "iae", an effort cost ("tv", "u2",
+        "peak_torque": `EFFORT_COSTS`), a function Trajectory -> scalar, or two or more names
+        (("iste", "tv") or "iste,tv"): the objective's value is then the vector of costs, for
+        `tune.pareto`.
     bounds: None ([theta0/10, 10 theta0] around the starting values; see
         `_space.parse_bounds` for zeros and signed leaves), {name: (lo, hi)}, or a sequence of
         (lo, hi) in the order of `params`; lo, hi scalars or arrays of the parameter's shape.
@@ -288,7 +366,14 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
         (samples of the cost integral, default 10), `solver` (default "rk4"), `dtype` (e.g.
         jnp.float32), `autodiff` ("reverse", or "forward" for jax.jvp; the forward-mode
         Gradient tuner sets it itself), `fast_paths` ("auto", True, False or a
-        `jaxctrl.fast_paths.FastPaths`: the rollouts' and the batch evaluation's fast paths).
+        `jaxctrl.fast_paths.FastPaths`: the rollouts' and the batch evaluation's fast paths),
+        `constraints` (limits on the closed loop, `jaxctrl.tune.constraints`: a list of
+        constraints or {"max_torque": L, "max_torque_rate": R, "max_error": (E, after)},
+        enforced by the feasibility rule documented there), `resolve_steps` (True: every
+        evaluation is re-run at dt/2, and a point whose cost or peak torque changes by more
+        than `step_tolerances` (default (0.1, 0.5), relative) is infeasible by the same
+        rule: the tuners then keep to optima the integrator resolves; about 3x the work).
+        Peaks and torque constraints see tau at the samples: `save_every=1` sees every step.
 
     Everything is validated here, before any compilation.
     """
@@ -298,8 +383,17 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
                          f"{type(scenario).__name__}")
     check_unknown(owner, options, _OPTIONS)
     module, label, valid, floors = _controller(owner, scenario, controller, options)
-    if not callable(cost):
-        check_choice(owner, "cost", cost, COSTS)
+    if isinstance(cost, str) and "," in cost:
+        cost = tuple(c.strip() for c in cost.split(","))
+    if isinstance(cost, (list, tuple)):
+        cost = tuple(cost)
+        if len(cost) < 2 or len(set(cost)) != len(cost):
+            raise ValueError(f"{owner}: parameter 'cost' as a list needs two or more distinct "
+                             f"names (a front's costs), got {list(cost)}")
+        for c in cost:
+            check_choice(owner, "cost", c, ALL_COSTS)
+    elif not callable(cost):
+        check_choice(owner, "cost", cost, ALL_COSTS)
     aggregate = options.get("aggregate", "mean")
     autodiff = options.get("autodiff", "reverse")
     check_choice(owner, "autodiff", autodiff, ("reverse", "forward"))
@@ -316,10 +410,19 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
                           options.get("n_uncertain", 8), options.get("disturbance_levels"),
                           options.get("seed", 0))
     stacked = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *batch)
+    limits = _constraints.parse(owner, options.get("constraints"), scenario.n_dof)
+    resolve = None
+    if options.get("resolve_steps"):
+        resolve = tuple(float(t) for t in options.get("step_tolerances", (0.1, 0.5)))
+        if len(resolve) != 2 or not all(np.isfinite(t) and t > 0 for t in resolve):
+            raise ValueError(f"{owner}: parameter 'step_tolerances' must be two relative "
+                             f"tolerances > 0 (cost, peak torque), got {options['step_tolerances']!r}")
+    _constraints.check_achievable(owner, limits, stacked)
     return Objective(
         scenarios=stacked, controller=module, lo=jnp.asarray(lo), hi=jnp.asarray(hi),
         label=label, parameters=parameters, log_mask=tuple(bool(x > 0) for x in lo), cost=cost,
         aggregate=aggregate, solver=options.get("solver", "rk4"), save_every=save_every,
         n_scenarios=len(batch), dtype=options.get("dtype"), autodiff=autodiff,
-        fast_paths=_fast_paths.resolve(options.get("fast_paths", "auto")),
+        fast_paths=_fast_paths.resolve(options.get("fast_paths", "auto")), constraints=limits,
+        resolve_steps=resolve,
     )

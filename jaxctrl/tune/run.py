@@ -33,6 +33,7 @@ from .. import distributed as _distributed
 from . import checkpoint as _checkpoint
 from ._base import AbstractTuner, Box
 from .batch import _evaluate, _value_key, auto_mode, fast_paths_of
+from .constraints import INFEASIBLE
 from .objective import FunctionObjective, Objective
 
 @dataclasses.dataclass
@@ -44,7 +45,11 @@ class TuneResult:
     (mean finite cost of the batch), "n_diverged", "n_evals" (cumulative) and "wall_s"
     (elapsed, chunk-interpolated); n_evals: objective evaluations (a value-and-gradient counts
     as one); wall_s: run time without compilation; compile_s: compilation time (0 when a
-    compiled loop was reused); n_diverged: evaluations that cost +inf; devices: devices used.
+    compiled loop was reused); n_diverged: evaluations that cost +inf; n_infeasible:
+    evaluations that broke a constraint (`tune.constraints`, counted apart); devices: devices
+    used; step_check: the best point re-run at dt, dt/2 and dt/10 (`tune.step_check`; None
+    for a FunctionObjective or with step_check=False); constraints: each constraint's value
+    at the best point and whether it holds (`tune.constraints.report`, on the first scenario).
     """
 
     tuner: str
@@ -57,12 +62,21 @@ class TuneResult:
     compile_s: float
     n_diverged: int
     devices: int
+    n_infeasible: int = 0
+    step_check: Optional[dict] = None
+    constraints: Optional[dict] = None
 
     def as_dict(self) -> dict:
-        return dict(best_cost=self.best_cost, best_params=self.best_params,
-                    history={k: np.asarray(v).tolist() for k, v in self.history.items()},
-                    n_evals=self.n_evals, wall_s=self.wall_s, compile_s=self.compile_s,
-                    n_diverged=self.n_diverged, devices=self.devices)
+        out = dict(best_cost=self.best_cost, best_params=self.best_params,
+                   history={k: np.asarray(v).tolist() for k, v in self.history.items()},
+                   n_evals=self.n_evals, wall_s=self.wall_s, compile_s=self.compile_s,
+                   n_diverged=self.n_diverged, n_infeasible=self.n_infeasible,
+                   devices=self.devices)
+        if self.step_check is not None:
+            out["step_check"] = self.step_check
+        if self.constraints is not None:
+            out["constraints"] = self.constraints
+        return out
 
     def to_pandas(self):
         """The history as a pandas DataFrame, one row per iteration (needs pandas)."""
@@ -95,15 +109,18 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
             state = tuner.tell(k_tell, state, box, z, costs, grads)
             best = tuner.best(state)[1]
             finite = jnp.isfinite(costs)
-            count = jnp.sum(finite)
-            mean = jnp.where(count > 0, jnp.sum(jnp.where(finite, costs, 0.0)) / jnp.maximum(count, 1), jnp.inf)
+            feasible = finite & (costs < INFEASIBLE)
+            count = jnp.sum(feasible)
+            mean = jnp.where(count > 0, jnp.sum(jnp.where(feasible, costs, 0.0)) / jnp.maximum(count, 1), jnp.inf)
             if channel is not None:  # a host callback makes the executable uncacheable on disk
                 jax.debug.callback(channel, i, best)
-            return state, (best, mean, jnp.sum(~finite).astype(jnp.int32))
+            return state, (best, mean, jnp.sum(~finite).astype(jnp.int32),
+                           jnp.sum(finite & ~feasible).astype(jnp.int32))
 
         def skip(state):
             inf = jnp.array(jnp.inf, box.lo.dtype)
-            return state, (inf, inf, jnp.zeros((), jnp.int32))
+            zero = jnp.zeros((), jnp.int32)
+            return state, (inf, inf, zero, zero)
 
         return lax.cond(i < n_iters, step, skip, state)
 
@@ -196,7 +213,7 @@ def _progress_sink(progress, n_iters, label):
 def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         checkpoint: Optional[str] = None, checkpoint_every: Optional[int] = None, resume: bool = False,
         devices: Optional[int] = None, progress=None,
-        progress_every: Optional[int] = None) -> TuneResult:
+        progress_every: Optional[int] = None, step_check: bool = True) -> TuneResult:
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
     checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
@@ -211,12 +228,18 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         iterations and reports between them, with no callback inside, so that the compiled
         loop can be stored in JAX's persistent compilation cache (executables with host
         callbacks are not).
+    step_check: re-run the best point at dt, dt/2 and dt/10 (`tune.step_check`) into
+        `result.step_check` (an `Objective` only; three more rollouts, each compiled once).
     """
     if not isinstance(tuner, AbstractTuner):
         raise ValueError(f"tune.run: parameter 'tuner' must be a jaxctrl tuner, got {type(tuner).__name__}")
     if not isinstance(objective, (Objective, FunctionObjective)):
         raise ValueError("tune.run: parameter 'objective' must come from jaxctrl.tune.objective "
                          f"(or be a FunctionObjective), got {type(objective).__name__}")
+    if getattr(objective, "n_costs", 1) > 1:
+        raise ValueError(f"tune.run: the objective has {objective.n_costs} costs "
+                         f"{list(objective.cost_names)}; a front of several costs comes from "
+                         "tune.pareto")
     if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
         raise ValueError(f"tune.run: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
     if progress_every is not None and (not isinstance(progress_every, (int, np.integer)) or progress_every < 1):
@@ -250,6 +273,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     population = tuner.population_size(objective.dim)
     hist = {k: np.full(n_iters, np.inf) for k in ("best", "mean", "wall_s")}
     hist["n_diverged"] = np.zeros(n_iters, dtype=np.int64)
+    hist["n_infeasible"] = np.zeros(n_iters, dtype=np.int64)
     next_iter, elapsed, compile_s = 0, 0.0, 0.0
     if checkpoint and resume:
         header, saved, hist = _checkpoint.load(checkpoint, signature, state, n_iters)
@@ -279,7 +303,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
             counters = (jnp.asarray(next_iter), jnp.asarray(n_iters))
             if multi:
                 counters = _distributed.replicate(counters, devices_used)
-            state, (best, mean, n_div) = compiled(tuner, box, state, k_run, *counters)
+            state, (best, mean, n_div, n_inf) = compiled(tuner, box, state, k_run, *counters)
             jax.block_until_ready(state)
             jax.effects_barrier()
             dt = time.perf_counter() - t0
@@ -288,6 +312,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
             hist["best"][next_iter:stop] = np.asarray(best)[:count]
             hist["mean"][next_iter:stop] = np.asarray(mean)[:count]
             hist["n_diverged"][next_iter:stop] = np.asarray(n_div)[:count]
+            hist["n_infeasible"][next_iter:stop] = np.asarray(n_inf)[:count]
             hist["wall_s"][next_iter:stop] = elapsed + dt * np.arange(1, count + 1) / count
             elapsed += dt
             next_iter = stop
@@ -305,7 +330,19 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         tuner, state = _distributed.to_host((tuner, state))
     theta, best_j = (np.asarray(x) for x in _finish(tuner, objective, state))
     hist["n_evals"] = population * np.arange(1, n_iters + 1)
+    checked, limits = None, None
+    if isinstance(objective, Objective) and np.all(np.isfinite(theta)):
+        if step_check:
+            from .step_check import step_check as _step_check
+
+            checked = _step_check(objective, theta)
+        if objective.constraints:
+            from .constraints import report
+            from .tracking import first_trajectory
+
+            limits = report(objective.constraints, first_trajectory(objective, theta))
     return TuneResult(
         tuner=tuner.name, best_params=objective.named(theta), best_theta=theta,
         best_cost=float(best_j), history=hist, n_evals=population * n_iters, wall_s=elapsed,
-        compile_s=compile_s, n_diverged=int(hist["n_diverged"].sum()), devices=n_devices)
+        compile_s=compile_s, n_diverged=int(hist["n_diverged"].sum()), devices=n_devices,
+        n_infeasible=int(hist["n_infeasible"].sum()), step_check=checked, constraints=limits)

@@ -31,12 +31,17 @@ def trajectory_tracking(traj) -> dict:
                 tracks=bool(np.all(rms < TRACKS)))
 
 
-def tracking(objective, theta) -> dict:
-    """`trajectory_tracking` of theta (natural values, the order of `objective.params`) on the
-    objective's first scenario."""
+def first_trajectory(objective, theta):
+    """The rollout of theta (natural values, the order of `objective.params`) on the
+    objective's first scenario, sampled as the objective samples it."""
     from ..simulate import simulate
 
     scenario = jax.tree_util.tree_map(lambda x: x[0], objective.scenarios)
     controller = objective.controller_for(np.asarray(theta, dtype=float))
-    return trajectory_tracking(simulate(scenario, controller, solver=objective.solver,
-                                        save_every=objective.save_every, dtype=objective.dtype))
+    return simulate(scenario, controller, solver=objective.solver,
+                    save_every=objective.save_every, dtype=objective.dtype)
+
+
+def tracking(objective, theta) -> dict:
+    """`trajectory_tracking` of theta on the objective's first scenario."""
+    return trajectory_tracking(first_trajectory(objective, theta))
