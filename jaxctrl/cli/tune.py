@@ -84,6 +84,18 @@ def add_parser(sub, usage_error):
                    help="re-run every evaluation at dt/2 and treat a point whose cost or peak "
                         "torque moves beyond the tolerances as infeasible, so that the tuners "
                         "keep to optima the integrator resolves (default on; about 3x the work)")
+    p.add_argument("--uncertainty", type=float, default=0.0, metavar="REL",
+                   help="robust tuning: every plant parameter perturbed by up to +-REL "
+                        "(e.g. 0.1), --n-uncertain plants in the same batch as the swarm")
+    p.add_argument("--n-uncertain", type=int, default=8, metavar="N",
+                   help="robust tuning: sampled plants (default 8)")
+    p.add_argument("--disturbance-levels", default=None, metavar="P,P,...",
+                   help="robust tuning: step disturbance levels in %% of the maximum torque")
+    p.add_argument("--aggregate", default="mean", metavar="max|mean|cvar:A",
+                   help="robust tuning: the cost over the batch of plants and levels (default mean)")
+    p.add_argument("--repeats", type=int, default=1, metavar="K",
+                   help="run K seeds of every tuner as one vmapped batch and report the median "
+                        "and IQR of the best cost (repeats.json; Wilcoxon tests between tuners)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", default=None, metavar="HOST:PORT",
                    help="run as one of several processes (JAX's multi-controller model): the "
@@ -134,6 +146,7 @@ def build_objective(args, usage_error):
         params = (DEFAULTS["params"] if args.controller == "pidsmcb"
                   else ",".join(controllers.gain_names(args.controller)))
     limits = parse_constraints(args, usage_error)
+    robust = parse_robust(args, usage_error)
     # a torque constraint is checked at every step (peaks between samples count)
     save_every = 1 if limits or scenario.n_steps % 10 else 10
     try:
@@ -141,11 +154,44 @@ def build_objective(args, usage_error):
                               bounds=_parse_bounds(args.bounds, usage_error), save_every=save_every,
                               controller_options=dict(gains=args.gains), constraints=limits,
                               resolve_steps=args.resolve_steps,
-                              step_tolerances=(args.step_tolerance, args.torque_tolerance))
+                              step_tolerances=(args.step_tolerance, args.torque_tolerance),
+                              **robust)
     except ValueError as err:
         if "step disturbance" in str(err):  # an unreachable limit: a usage error, before the run
             raise usage_error(f"--max-torque: {err}") from None
         raise
+
+
+def parse_robust(args, usage_error, seed=None) -> dict:
+    """The robust batch's options of `tune.objective` from the flags ({} without them)."""
+    out = {}
+    if not (math.isfinite(args.uncertainty) and 0.0 <= args.uncertainty < 1.0):
+        raise usage_error(f"--uncertainty must be in [0, 1), got {args.uncertainty}")
+    if args.uncertainty:
+        if args.n_uncertain < 1:
+            raise usage_error(f"--n-uncertain must be an integer >= 1, got {args.n_uncertain}")
+        out.update(uncertainty=args.uncertainty, n_uncertain=args.n_uncertain,
+                   seed=args.seed if seed is None else seed)
+    if args.disturbance_levels is not None:
+        try:
+            levels = [float(v) for v in args.disturbance_levels.split(",")]
+        except ValueError:
+            raise usage_error("--disturbance-levels expects percentages P,P,..., got "
+                              f"{args.disturbance_levels!r}") from None
+        if not levels or not all(math.isfinite(v) and v >= 0 for v in levels):
+            raise usage_error(f"--disturbance-levels must be percentages >= 0, got {args.disturbance_levels!r}")
+        out["disturbance_levels"] = levels
+    agg = args.aggregate
+    if agg not in ("mean", "max"):
+        alpha = agg[5:] if agg.startswith("cvar:") else ""
+        try:
+            ok = 0.0 < float(alpha) < 1.0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise usage_error(f"--aggregate must be max, mean or cvar:A with 0 < A < 1, got {agg!r}")
+    out["aggregate"] = agg
+    return out
 
 
 def parse_constraints(args, usage_error) -> dict:
@@ -250,6 +296,12 @@ def cmd_tune(args, usage_error) -> int:
         if args.budget < size:
             raise usage_error(f"--budget {args.budget} is below one iteration of {name} "
                               f"({size} evaluations)")
+    if args.repeats < 1:
+        raise usage_error(f"--repeats must be an integer >= 1, got {args.repeats}")
+    if args.repeats > 1:
+        from .repeats import cmd_repeats
+
+        return cmd_repeats(args, objective, tuners)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -282,17 +334,24 @@ def cmd_tune(args, usage_error) -> int:
                   cost=args.cost, budget=args.budget, seed=args.seed,
                   constraints=parse_constraints(args, usage_error),
                   resolve_steps=args.resolve_steps,
+                  robust=parse_robust(args, usage_error),
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
                   bounds={p: [float(a), float(b)] for p, a, b in
                           zip(objective.params, objective.lo, objective.hi)})
     (out / "config.json").write_text(json.dumps(config, indent=1))
+    if args.uncertainty or args.disturbance_levels is not None:
+        from .robust import write_robustness
+
+        write_robustness(args, objective, results, out, usage_error)
     from ..tabular import history_records, write_csv
 
     write_csv([dict(tuner=name, **row) for name, r in results.items() for row in history_records(r)],
               out / "history.csv")
     _plot(results, out / "tuning.png")
     print(table(results, objective.params, checked))
-    print(f"wrote {out}/result.json, config.json, history.csv, tuning.png")
+    robust = (", robustness.json, robustness.png"
+              if args.uncertainty or args.disturbance_levels is not None else "")
+    print(f"wrote {out}/result.json, config.json, history.csv, tuning.png{robust}")
     return 0
 
 

@@ -44,5 +44,7 @@ from .pareto import Front as Front
 from .pareto import pareto as pareto
 from .pareto import non_dominated as non_dominated
 from .objective import ALL_COSTS as ALL_COSTS
+from .parallel import Repeats as Repeats
+from .parallel import run_repeats as run_repeats
 
 TUNERS = {"pso": PSO, "ga": GA, "nelder_mead": NelderMead, "gradient": Gradient}

@@ -21,7 +21,7 @@ import numpy as np
 from .._version import __version__
 
 FORMAT = "jaxctrl-checkpoint-2"
-HISTORY_KEYS = ("best", "mean", "wall_s", "n_diverged")
+HISTORY_KEYS = ("best", "mean", "wall_s", "n_diverged", "n_infeasible")
 _HEADER_LIMIT = 1 << 20  # the header is a few hundred bytes; a longer first line is not ours
 
 
@@ -82,7 +82,9 @@ def load(path, signature: str, skeleton, n_iters: int):
         try:
             leaves, treedef = jax.tree_util.tree_flatten(skeleton)
             saved = [np.load(fh, allow_pickle=False) for _ in leaves]
-            history = {k: np.load(fh, allow_pickle=False) for k in HISTORY_KEYS}
+            # the keys the file lists: a checkpoint from before "n_infeasible" still resumes
+            listed = [k for k in header.get("history", HISTORY_KEYS) if k in HISTORY_KEYS]
+            history = {k: np.load(fh, allow_pickle=False) for k in listed}
         except (ValueError, OSError, EOFError, RuntimeError) as err:
             raise ValueError(f"tune.run: checkpoint {str(path)!r} is damaged ({err}); remove it") from None
     if (any(h.shape != (n_iters,) for h in history.values())
@@ -90,4 +92,5 @@ def load(path, signature: str, skeleton, n_iters: int):
                    for a, b in zip(saved, leaves))):
         raise ValueError(f"tune.run: checkpoint {str(path)!r} does not fit this run's tuner state "
                          "(shapes or dtypes differ); remove it")
+    history.setdefault("n_infeasible", np.zeros(n_iters, dtype=np.int64))
     return header, jax.tree_util.tree_unflatten(treedef, saved), history

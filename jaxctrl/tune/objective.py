@@ -7,12 +7,14 @@ with (b, m) = (1, 1) IATE, (0, 2) ISE, (1, 2) ISTE, (2, 2) IST^2E, or any functi
 one bad particle never poisons a swarm's statistics. A robust objective evaluates every theta
 on a batch of scenarios, sampled plant-parameter uncertainties (`uncertainty`, `n_uncertain`)
 times step-disturbance levels (`disturbance_levels`, % of the scenario's maximum torque), in
-one vmapped call, and averages them (`aggregate="mean"`) or takes the worst (`"max"`).
+one vmapped call, and averages them (`aggregate="mean"`), takes the worst (`"max"`) or the
+mean of the worst (1 - alpha) share (`"cvar:alpha"`, the conditional value at risk).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Callable, Optional, Union
 
 import equinox as eqx
@@ -172,7 +174,12 @@ class Objective(eqx.Module):
 
     def __call__(self, theta) -> Array:
         costs = self.per_scenario(theta)
-        return jnp.max(costs, axis=0) if self.aggregate == "max" else jnp.mean(costs, axis=0)
+        if self.aggregate == "max":
+            return jnp.max(costs, axis=0)
+        if self.aggregate.startswith("cvar:"):  # the mean of the worst (1 - alpha) share
+            worst = max(1, math.ceil((1.0 - float(self.aggregate[5:])) * self.n_scenarios - 1e-9))
+            return jnp.mean(jnp.sort(costs, axis=0)[-worst:], axis=0)
+        return jnp.mean(costs, axis=0)
 
     def search_cost(self, z) -> Array:
         """J at search coordinates z (the tuners' view)."""
@@ -362,7 +369,8 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
     options: `gains` and `controller_options` (e.g. {"switching": "tanh"}) of a registered
         controller (the untuned gains; default its defaults on this plant), `uncertainty`
         (relative, e.g. 0.1) with `n_uncertain` samples (default 8) drawn with `seed`,
-        `disturbance_levels` (step levels in %), `aggregate` ("mean" or "max"), `save_every`
+        `disturbance_levels` (step levels in %), `aggregate` ("mean", "max" or "cvar:0.9",
+        the mean of the worst 10 % of the batch), `save_every`
         (samples of the cost integral, default 10), `solver` (default "rk4"), `dtype` (e.g.
         jnp.float32), `autodiff` ("reverse", or "forward" for jax.jvp; the forward-mode
         Gradient tuner sets it itself), `fast_paths` ("auto", True, False or a
@@ -397,7 +405,16 @@ def objective(scenario: Scenario, controller, params, cost="iste", bounds=None,
     aggregate = options.get("aggregate", "mean")
     autodiff = options.get("autodiff", "reverse")
     check_choice(owner, "autodiff", autodiff, ("reverse", "forward"))
-    check_choice(owner, "aggregate", aggregate, ("mean", "max"))
+    if not (isinstance(aggregate, str) and aggregate.startswith("cvar:")):
+        check_choice(owner, "aggregate", aggregate, ("mean", "max", "cvar:ALPHA"))
+    else:
+        try:
+            alpha = float(aggregate[5:])
+        except ValueError:
+            alpha = -1.0
+        if not 0.0 < alpha < 1.0:
+            raise ValueError(f"{owner}: parameter 'aggregate' 'cvar:ALPHA' needs 0 < ALPHA < 1 "
+                             f"(the mean of the worst 1 - ALPHA of the batch), got {aggregate!r}")
     save_every = options.get("save_every", 10)
     if not isinstance(save_every, int) or save_every < 1 or scenario.n_steps % save_every:
         raise ValueError(f"{owner}: parameter 'save_every' must be an integer >= 1 dividing the "

@@ -11,7 +11,8 @@ reaches the non-convex parts of a front a weighted sum of costs cannot). Every i
 all W populations, evaluates the W x P points in one vmapped call of the vector objective,
 and tells each population its own scalarised costs (the tuners vmapped over the weights). The
 front is the non-dominated set of every point evaluated: no other point is at least as good in
-every cost and better in one. Infeasible and diverged points never enter it.
+every cost and better in one. Infeasible and diverged points never enter it. The loop is
+`tune.parallel.vmapped_tuners`, which `run_repeats` shares.
 """
 
 from __future__ import annotations
@@ -19,16 +20,14 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
-from ._base import AbstractTuner, Box
-from .batch import _evaluate
+from ._base import AbstractTuner
 from .constraints import INFEASIBLE
 from .objective import Objective
+from .parallel import vmapped_tuners
 
 
 @dataclasses.dataclass
@@ -106,8 +105,6 @@ def pareto(objective: Objective, tuner: Optional[AbstractTuner] = None, key=None
     """The front of `objective`'s costs by a scalarisation sweep (module doc): `n_weights`
     populations of `tuner` (default `PSO(n_particles=16)`), `n_iters` iterations, every
     weight's population in one evaluation per iteration."""
-    import time
-
     from .pso import PSO
 
     owner = "tune.pareto"
@@ -124,31 +121,10 @@ def pareto(objective: Objective, tuner: Optional[AbstractTuner] = None, key=None
             raise ValueError(f"{owner}: parameter '{name}' must be an integer >= {low}, got {value!r}")
     key = jax.random.key(0) if key is None else key
     w = jnp.asarray(weights(n_weights, objective.n_costs), dtype=objective.lo.dtype)
-    box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
-    n_devices = 1 if devices is None else int(devices)
-
-    def run(tuner, box, key, w):
-        k_init, k_run = jax.random.split(key)
-        states = jax.vmap(lambda k: tuner.init(k, box))(jax.random.split(k_init, n_weights))
-
-        def body(states, i):
-            keys = jax.random.split(jax.random.fold_in(k_run, i), 2 * n_weights).reshape(2, n_weights)
-            z, states = jax.vmap(lambda k, s: tuner.ask(k, s, box))(keys[0], states)
-            n_w, n_p, d = z.shape
-            costs, _ = _evaluate(objective, z.reshape(n_w * n_p, d), n_devices)
-            costs = costs.reshape(n_w, n_p, -1)
-            scal = jax.vmap(_scalarised)(costs, w[:, None, :])
-            states = jax.vmap(lambda k, s, zz, c: tuner.tell(k, s, box, zz, c))(
-                keys[1], states, z, scal)
-            return states, (z, costs)
-
-        return lax.scan(body, states, jnp.arange(n_iters))[1]
-
-    t0 = time.perf_counter()
-    compiled = eqx.filter_jit(run).lower(tuner, box, key, w).compile()
-    t1 = time.perf_counter()
-    zs, costs = jax.block_until_ready(compiled(tuner, box, key, w))
-    wall = time.perf_counter() - t1
+    _, zs, costs, compile_s, wall = vmapped_tuners(
+        objective, tuner, jax.random.split(key, n_weights), int(n_iters),
+        scalarise=lambda values, w_k: _scalarised(values, w_k[None, :]), extra=w,
+        devices=1 if devices is None else int(devices))
     zs = np.asarray(zs).reshape(-1, objective.dim)
     costs = np.asarray(costs).reshape(-1, objective.n_costs)
     finite = np.all(np.isfinite(costs), axis=1)
@@ -160,4 +136,4 @@ def pareto(objective: Objective, tuner: Optional[AbstractTuner] = None, key=None
     return Front(cost_names=objective.cost_names, params=objective.params, costs=costs[chosen],
                  thetas=thetas, weights=np.asarray(w), n_evals=int(costs.shape[0]),
                  n_diverged=int(np.sum(~finite)), n_infeasible=int(np.sum(infeasible)),
-                 wall_s=wall, compile_s=t1 - t0)
+                 wall_s=wall, compile_s=compile_s)

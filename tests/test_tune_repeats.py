@@ -1,0 +1,61 @@
+"""K seeds of a tuner as one vmapped batch (`tune.run_repeats`) and `jaxctrl tune --repeats`."""
+
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import jaxctrl
+from jaxctrl import cli, tune
+
+SCN = jaxctrl.scenarios.make("two_link_ch3", t1=1.5)
+
+
+@pytest.fixture(scope="module")
+def objective():
+    return tune.objective(SCN, "pid", ["Kp", "Kd"])
+
+
+def test_each_repeat_computes_what_its_own_run_computes(objective):
+    keys = jax.random.split(jax.random.key(3), 4)
+    rep = tune.run_repeats(tune.PSO(n_particles=8), objective, keys, 4)
+    for k in (0, 3):
+        alone = tune.run(tune.PSO(n_particles=8), objective, keys[k], 4, progress=False,
+                         step_check=False)
+        np.testing.assert_allclose(rep.best_costs[k], alone.best_cost, rtol=1e-9)
+        np.testing.assert_allclose(rep.best_thetas[k], alone.best_theta, rtol=1e-9)
+        np.testing.assert_allclose(rep.history[k], alone.history["best"], rtol=1e-9)
+    assert rep.median == pytest.approx(np.median(rep.best_costs))
+    q1, q3 = np.percentile(rep.best_costs, [25, 75])
+    assert rep.iqr == pytest.approx(q3 - q1)
+    # the evaluations to the (median) target: the first iteration whose running best reaches it
+    for k in range(4):
+        hit = np.nonzero(rep.history[k] <= rep.target)[0]
+        expected = (hit[0] + 1) * 8 if hit.size else np.inf
+        assert rep.evals_to_target[k] == expected
+    assert np.sum(np.isfinite(rep.evals_to_target)) >= 2
+
+
+def test_repeats_refuse_what_they_cannot_run(objective):
+    with pytest.raises(ValueError, match="keys"):
+        tune.run_repeats(tune.PSO(), objective, jax.random.key(0), 2)
+    with pytest.raises(ValueError, match="single-cost"):
+        tune.run_repeats(tune.PSO(), tune.objective(SCN, "pid", ["Kp", "Kd"], cost="iste,tv"),
+                         jax.random.split(jax.random.key(0), 2), 2)
+
+
+def test_the_repeats_command_writes_medians_and_paired_tests(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
+    out = tmp_path / "r"
+    argv = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--t1", "1.5", "--tuner",
+            "pso,nelder_mead", "--budget", "24", "--population", "8", "--repeats", "5",
+            "--no-resolve-steps", "--no-progress", "--out", str(out)]
+    assert cli.main(argv) == 0
+    data = json.loads((out / "repeats.json").read_text())
+    assert set(data) == {"pso", "nelder_mead"}
+    assert len(data["pso"]["best_costs"]) == 5
+    assert data["pso"]["median"] == pytest.approx(np.median(data["pso"]["best_costs"]))
+    test = data["nelder_mead"]["wilcoxon_against_pso"]
+    assert "p" in test and 0.0 <= test["p"] <= 1.0
+    assert "median best" in capsys.readouterr().out
