@@ -69,16 +69,14 @@ def plot(front, marks, path):
     plt.close(fig)
 
 
-def cmd_front(args, objective, tuner_name, usage_error) -> int:
+def cmd_front(args, objective, tuner_name, tuner, usage_error) -> int:
     import jax
 
     from .. import tune
     from ..tabular import write_csv
-    from .tune import make_tuner
 
     if args.weights < 2:
         raise usage_error(f"--weights must be an integer >= 2, got {args.weights}")
-    tuner = make_tuner(tuner_name, args.population)
     size = tuner.population_size(objective.dim)
     if args.budget < size:
         raise usage_error(f"--budget {args.budget} is below one iteration of {tuner_name} ({size} evaluations)")

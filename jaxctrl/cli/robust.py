@@ -22,12 +22,16 @@ def held_out_costs(objective, theta) -> np.ndarray:
     return np.asarray(eqx.filter_jit(lambda o, t: o.per_scenario(t))(objective, np.asarray(theta)))
 
 
-def write_robustness(args, objective, results, out, usage_error) -> dict:
-    from .tune import build_objective
-
+def held_out_args(args) -> argparse.Namespace:
+    """The command's arguments with the held-out plants' seed."""
     held = argparse.Namespace(**vars(args))
     held.seed = args.seed + HELD_OUT_SEED_OFFSET
-    fresh = build_objective(held, usage_error)
+    return held
+
+
+def write_robustness(args, fresh, results, out) -> dict:
+    """`fresh`: the objective of `held_out_args(args)` (the same batch on new plants)."""
+    held = held_out_args(args)
     report = dict(uncertainty=args.uncertainty, n_uncertain=args.n_uncertain if args.uncertainty else 0,
                   disturbance_levels=(None if args.disturbance_levels is None else
                                       [float(v) for v in args.disturbance_levels.split(",")]),

@@ -289,7 +289,8 @@ def cmd_tune(args, usage_error) -> int:
         if not population_tuners:
             raise usage_error("--cost with several costs needs a population tuner "
                               "(--tuner pso, ga or nelder_mead)")
-        return cmd_front(args, objective, population_tuners[0], usage_error)
+        return cmd_front(args, objective, population_tuners[0],
+                         make_tuner(population_tuners[0], args.population), usage_error)
     tuners = {n: make_tuner(n, args.population) for n in names}
     for name, tuner in tuners.items():
         size = tuner.population_size(objective.dim)
@@ -340,9 +341,9 @@ def cmd_tune(args, usage_error) -> int:
                           zip(objective.params, objective.lo, objective.hi)})
     (out / "config.json").write_text(json.dumps(config, indent=1))
     if args.uncertainty or args.disturbance_levels is not None:
-        from .robust import write_robustness
+        from .robust import held_out_args, write_robustness
 
-        write_robustness(args, objective, results, out, usage_error)
+        write_robustness(args, build_objective(held_out_args(args), usage_error), results, out)
     from ..tabular import history_records, write_csv
 
     write_csv([dict(tuner=name, **row) for name, r in results.items() for row in history_records(r)],
