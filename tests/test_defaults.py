@@ -111,3 +111,34 @@ def test_cli_gains_thesis(tmp_path, capsys):
     assert info["gains"]["K_w"] == [992.9, 992.9]
     assert main(["simulate", "--controller", "pd", "--gains", "thesis", "--out", str(out)]) == 2
     assert "prints no gains" in capsys.readouterr().err
+
+
+def test_shipped_records_hold_their_stated_torque_limit_and_name_their_box_corners():
+    for name, by_plant in _tuned.load().items():
+        for plant, rec in by_plant.items():
+            argv = rec["command"].split()
+            bounds = argv[argv.index("--bounds") + 1]
+            assert rec["box_corners"] == thesis_defaults.box_corners(rec["gains"], bounds), (name, plant)
+            limit = thesis_defaults.TORQUE_LIMITS.get(rec["scenario"])
+            assert rec["torque_limit"] == (None if limit is None else list(limit))
+            if limit is None:
+                continue
+            within = all(p <= lim for p, lim in zip(rec["peak_torque_per_joint"], limit))
+            assert rec["within_torque_limit"] == within, (name, plant)
+            # the set-up's torque limit holds, or the record says why no law of its box does
+            assert within or "does not track" in rec.get("torque_limit_note", ""), (name, plant)
+
+
+def test_box_corners_name_the_gains_on_a_bound():
+    corners = thesis_defaults.box_corners({"Kp": 1e5, "Ki": 0.0, "Kd": 50.0}, "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4")
+    assert corners == ["Kp=hi", "Ki=lo"]
+    assert thesis_defaults.box_corners({"lam": 999.0}, "lam=0.1:1000") == []
+
+
+def test_the_implied_torque_limits_follow_from_the_reference_torque():
+    # twice the torque of exact tracking plus the disturbance, rounded up (defaults docstring)
+    for scenario, extra, step in (("three_link_ch3", 800.0, 1000.0), ("otdirm_ch5", np.array([5.0, 0.5, 0.5]), 10.0)):
+        need = 2.0 * thesis_defaults.reference_torque(scenario) + extra
+        limit = np.asarray(thesis_defaults.TORQUE_LIMITS[scenario])
+        assert np.all(limit >= need) and np.all(limit < need + step), (scenario, need, limit)
+    assert thesis_defaults.TORQUE_LIMITS["two_link_ch3"] == (8000.0, 8000.0)  # §3.4, as stated

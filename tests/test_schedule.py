@@ -33,7 +33,7 @@ def test_the_batched_data_set_equals_per_level_tunings(small_dataset):
     for i, level in list(enumerate(ds.levels))[1:3]:
         obj = schedule.objective_at(SCN, "pidsmcb", ["K_w", "phi"], level, bounds=BOUNDS,
                                     controller_options=PRINTED)
-        one = tune.run(PSO, obj, keys[i], 3, devices=1, progress=False)
+        one = tune.run(PSO, obj, keys[i], 3, devices=1, progress=False, step_check=False)
         np.testing.assert_allclose(ds.gains[i], one.best_theta, rtol=1e-9)
         # the same gains; the cost agrees to the rollout's sensitivity to operation order (a
         # stiff boundary layer at K_w / phi ~ 1e5 amplifies rounding to ~1e-3 relative)

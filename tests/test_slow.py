@@ -58,3 +58,32 @@ def test_tune_with_no_arguments_reaches_a_controller_that_tracks(tmp_path):
     assert set(result) == {"pso", "ga", "nelder_mead", "gradient"}
     for name, r in result.items():
         assert r["best_cost"] <= 1e-4, (name, r["best_cost"])
+        # issue 23: the optimum is one the integrator resolves (cost within 10 % at dt/10)
+        assert r["step_check"]["resolved"], (name, r["step_check"])
+        assert r["step_check"]["relative_change"]["cost"][0] <= 0.1
+
+
+@pytest.mark.slow
+def test_tune_under_1500_nm_returns_laws_within_it_that_track(tmp_path):
+    import json
+
+    from jaxctrl.cli import main
+
+    assert main(["tune", "--max-torque", "1500", "--no-progress", "--out", str(tmp_path)]) == 0
+    for name, r in json.loads((tmp_path / "result.json").read_text()).items():
+        assert max(r["peak_torque"]) <= 1500.0 and r["tracks"], name
+        assert r["constraints"]["max_torque"]["holds"], name
+
+
+@pytest.mark.slow
+def test_the_smcb_front_on_two_link_ch3_has_ten_points(tmp_path):
+    import json
+
+    from jaxctrl.cli import main
+
+    argv = ["tune", "--scenario", "two_link_ch3", "--controller", "smcb", "--cost", "iste,tv",
+            "--no-progress", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    front = json.loads((tmp_path / "front.json").read_text())
+    assert len(front["points"]) >= 10
+    assert (tmp_path / "front.png").stat().st_size > 20_000

@@ -34,7 +34,7 @@ def test_trajectory_to_pandas_is_time_by_signal_and_joint(trajectory):
 
 def test_tune_result_history_as_a_frame_and_the_cli_csv(tmp_path):
     obj = tune.FunctionObjective(lambda x: (x[0] - 0.3) ** 2 + x[1] ** 2, [(-1, 1)] * 2)
-    result = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(0), 5)
+    result = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(0), 5, step_check=False)
     frame = result.to_pandas()
     assert list(frame.index) == [1, 2, 3, 4, 5]
     np.testing.assert_array_equal(frame["best"].to_numpy(), result.history["best"])

@@ -118,7 +118,7 @@ def test_half_the_swarm_diverges_without_poisoning_the_run():
     # Kd up to 1e5 with RK4 at dt = 1e-3: dt * Kd beyond RK4's stability limit (~2.8) diverges
     obj = tune.objective(SCN, "pid", ["Kd"], bounds={"Kd": (10.0, 1e6)})
     pso = tune.PSO(n_particles=16)
-    res = tune.run(pso, obj, jax.random.key(2), 3)
+    res = tune.run(pso, obj, jax.random.key(2), 3, step_check=False)
     # the same first swarm, evaluated directly
     box = tune.Box(lo=obj.search_lo, hi=obj.search_hi, z0=obj.z0)
     first = pso.init(jax.random.split(jax.random.key(2))[0], box).x
@@ -134,10 +134,10 @@ def test_half_the_swarm_diverges_without_poisoning_the_run():
 
 
 def test_pso_tuning_improves_on_the_starting_gains(pid_objective):
-    res = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4)
+    res = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4, step_check=False)
     start = float(pid_objective.search_cost(pid_objective.z0))
     assert res.best_cost < 0.9 * start
-    again = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4)
+    again = tune.run(tune.PSO(n_particles=8), pid_objective, jax.random.key(0), 4, step_check=False)
     assert again.compile_s == 0.0  # the compiled loop is reused within the process
     assert again.best_cost == res.best_cost
     np.testing.assert_array_equal(again.history["best"], res.history["best"])
@@ -146,10 +146,10 @@ def test_pso_tuning_improves_on_the_starting_gains(pid_objective):
 
 def test_checkpointed_chunks_reproduce_an_unchunked_run(tmp_path):
     whole = tune.run(tune.GA(population=6), tune.FunctionObjective(lambda x: jnp.sum(x**2), [(-1, 1)] * 2),
-                     jax.random.key(4), 9, checkpoint_every=9)
+                     jax.random.key(4), 9, checkpoint_every=9, step_check=False)
     ckpt = tmp_path / "ga.ckpt"
     part = tune.run(tune.GA(population=6), tune.FunctionObjective(lambda x: jnp.sum(x**2), [(-1, 1)] * 2),
-                    jax.random.key(4), 9, checkpoint=str(ckpt), checkpoint_every=2)
+                    jax.random.key(4), 9, checkpoint=str(ckpt), checkpoint_every=2, step_check=False)
     assert ckpt.exists()
     np.testing.assert_array_equal(part.history["best"], whole.history["best"])
     assert part.best_cost == whole.best_cost
@@ -220,15 +220,15 @@ from jaxctrl import tune
 assert len(jax.devices()) == 4, jax.devices()
 scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.5)
 obj = tune.objective(scn, "pid", ["Kp", "Kd"])
-one = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3, devices=1)
-four = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3)
+one = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3, devices=1, step_check=False)
+four = tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 3, step_check=False)
 assert four.devices == 4 and one.devices == 1
 np.testing.assert_allclose(four.history["best"], one.history["best"], rtol=1e-12)
 np.testing.assert_allclose(four.best_theta, one.best_theta, rtol=1e-12)
 # gradients come back from the devices too (3 starts: padded to 4)
 short = tune.objective(jaxctrl.scenarios.make("two_link_ch3", t1=0.3), "pid", ["Kp", "Kd"])
-g1 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2, devices=1)
-g4 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2)
+g1 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2, devices=1, step_check=False)
+g4 = tune.run(tune.Gradient(n_starts=3), short, jax.random.key(2), 2, step_check=False)
 np.testing.assert_allclose(g4.history["best"], g1.history["best"], rtol=1e-12)
 np.testing.assert_allclose(g4.best_theta, g1.best_theta, rtol=1e-12)
 # fewer starts than devices: forward mode splits the tangents over the devices (3 gains ->
@@ -271,9 +271,9 @@ def test_default_tune_command_runs_all_four_tuners(tmp_path):
 def test_progress_between_chunks_gives_the_same_result(pid_objective):
     seen = []
     inside = tune.run(tune.PSO(n_particles=6), pid_objective, jax.random.key(7), 4,
-                      progress=lambda i, best: seen.append(("in", i)))
+                      progress=lambda i, best: seen.append(("in", i)), step_check=False)
     between = tune.run(tune.PSO(n_particles=6), pid_objective, jax.random.key(7), 4,
-                       progress=lambda i, best: seen.append(("out", i)), progress_every=2)
+                       progress=lambda i, best: seen.append(("out", i)), progress_every=2, step_check=False)
     assert [i for k, i in seen if k == "in"] == [0, 1, 2, 3]  # from inside the compiled loop
     assert [i for k, i in seen if k == "out"] == [1, 3]  # between chunks
     np.testing.assert_array_equal(inside.history["best"], between.history["best"])
@@ -282,12 +282,12 @@ def test_progress_between_chunks_gives_the_same_result(pid_objective):
 def test_resuming_a_finished_checkpoint_returns_its_result(tmp_path):
     obj = tune.FunctionObjective(lambda x: jnp.sum((x - 0.2) ** 2), [(-1, 1)] * 2)
     ckpt = str(tmp_path / "pso.ckpt")
-    first = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, checkpoint_every=3)
-    again = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, resume=True)
+    first = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, checkpoint_every=3, step_check=False)
+    again = tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 6, checkpoint=ckpt, resume=True, step_check=False)
     assert again.best_cost == first.best_cost and again.compile_s == first.compile_s
     np.testing.assert_array_equal(again.history["best"], first.history["best"])
     with pytest.raises(ValueError, match="different run"):
-        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(2), 6, checkpoint=ckpt, resume=True)
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(2), 6, checkpoint=ckpt, resume=True, step_check=False)
 
 
 class _Payload:  # a pickle that would create a file if it were ever unpickled
@@ -305,23 +305,23 @@ def test_a_crafted_pickle_at_the_checkpoint_path_is_refused_and_never_runs(tmp_p
     ckpt, marker = tmp_path / "pso.ckpt", tmp_path / "executed"
     ckpt.write_bytes(pickle.dumps(dict(format=1, payload=_Payload(str(marker)))))
     with pytest.raises(ValueError, match="not a jaxctrl checkpoint"):
-        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True)
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True, step_check=False)
     with pytest.raises(ValueError, match="not a jaxctrl checkpoint"):
         tune.checkpoint.read_header(ckpt)
     assert not marker.exists()
     # a real checkpoint: a JSON first line, arrays read with allow_pickle=False
-    tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), checkpoint_every=2)
+    tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(ckpt), checkpoint_every=2, step_check=False)
     assert ckpt.read_bytes()[:1] == b"{"
     header = tune.checkpoint.read_header(ckpt)
     assert header["format"] == tune.checkpoint.FORMAT and header["next_iter"] == 4
     assert header["jaxctrl_version"] == jaxctrl.__version__
     # the header of a checkpoint from another run: refused by signature, arrays not read
     with pytest.raises(ValueError, match="different run"):
-        tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True)
+        tune.run(tune.PSO(n_particles=6), obj, jax.random.key(1), 4, checkpoint=str(ckpt), resume=True, step_check=False)
     truncated = tmp_path / "cut.ckpt"
     truncated.write_bytes(ckpt.read_bytes()[:-40])
     with pytest.raises(ValueError, match="damaged"):
-        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(truncated), resume=True)
+        tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4, checkpoint=str(truncated), resume=True, step_check=False)
 
 
 def test_resume_without_a_checkpoint_is_an_error(tmp_path, monkeypatch, capsys):
@@ -330,7 +330,7 @@ def test_resume_without_a_checkpoint_is_an_error(tmp_path, monkeypatch, capsys):
     obj = tune.FunctionObjective(lambda x: jnp.sum(x ** 2), [(-1, 1)] * 2)
     with pytest.raises(ValueError, match="does not exist"):
         tune.run(tune.PSO(n_particles=5), obj, jax.random.key(1), 4,
-                 checkpoint=str(tmp_path / "none.ckpt"), resume=True)
+                 checkpoint=str(tmp_path / "none.ckpt"), resume=True, step_check=False)
     monkeypatch.setattr(cli, "_enable_compilation_cache", lambda: None)
     argv = ["tune", "--controller", "pid", "--params", "Kp,Kd", "--tuner", "pso", "--out",
             str(tmp_path / "out"), "--checkpoint", str(tmp_path / "none.ckpt"), "--resume"]

@@ -82,7 +82,7 @@ def test_the_cost_never_goes_through_the_registry(monkeypatch):
 def test_a_user_controller_tuned_by_pso_keyed_by_the_names_given():
     obj = tune.objective(SCN, _user(), ["kp", "kd"], bounds={"kp": (1.0, 2000.0), "kd": (1.0, 200.0)})
     assert obj.label == "StateFeedback"
-    res = tune.run(tune.PSO(n_particles=8), obj, jax.random.key(0), 4, progress=False)
+    res = tune.run(tune.PSO(n_particles=8), obj, jax.random.key(0), 4, progress=False, step_check=False)
     assert set(res.best_params) == {"kp", "kd"}
     start = float(obj(obj.decode(obj.z0)))
     assert res.best_cost < 0.5 * start
@@ -95,7 +95,7 @@ def test_the_gradient_tuner_trains_network_weights_of_a_user_controller():
     assert obj.dim == 2 * 2 * SCN.n_dof
     start = float(obj(obj.decode(obj.z0)))
     res = tune.run(tune.Gradient(optimizer=__import__("optax").adam(3.0), n_starts=1), obj,
-                   jax.random.key(1), 25, progress=False)
+                   jax.random.key(1), 25, progress=False, step_check=False)
     K = np.asarray(res.best_params["K"])
     assert K.shape == (SCN.n_dof, 2 * SCN.n_dof)
     assert res.best_cost < 0.5 * start

@@ -23,14 +23,14 @@ SPHERE = tune.FunctionObjective(sphere, [(-2, 2)] * 3, start=[-1.5, 1.5, -1.5])
 
 def test_nelder_mead_matches_fminsearch_on_rosenbrock():
     # fminsearch from (-1.2, 1) reaches the minimum (1, 1) in ~160 iterations / ~300 evaluations
-    res = tune.run(tune.NelderMead(), ROSEN, jax.random.key(0), 300)
+    res = tune.run(tune.NelderMead(), ROSEN, jax.random.key(0), 300, step_check=False)
     np.testing.assert_allclose(res.best_theta, [1.0, 1.0], atol=1e-5)
     assert res.best_cost < 1e-9 and res.n_evals == 300
     assert np.all(np.diff(res.history["best"]) <= 0)  # the running best never gets worse
 
 
 def test_nelder_mead_multistart_runs_simplexes_side_by_side():
-    res = tune.run(tune.NelderMead(n_starts=4), SPHERE, jax.random.key(0), 150)
+    res = tune.run(tune.NelderMead(n_starts=4), SPHERE, jax.random.key(0), 150, step_check=False)
     assert res.n_evals == 600 and res.best_cost < 1e-8
 
 
@@ -43,14 +43,14 @@ def test_nelder_mead_multistart_runs_simplexes_side_by_side():
     (tune.Evosax("CMA_ES", population_size=12), 1e-6),
 ], ids=["pso", "ga-real-roulette", "ga-binary-tournament", "gradient-reverse", "gradient-forward", "cma-es"])
 def test_population_tuners_find_the_sphere_minimum(tuner, tol):
-    res = tune.run(tuner, SPHERE, jax.random.key(3), 60)
+    res = tune.run(tuner, SPHERE, jax.random.key(3), 60, step_check=False)
     assert res.best_cost < tol, (tuner.name, res.best_cost)
     assert res.n_evals == 60 * tuner.population_size(3)
     assert np.all(np.isfinite(res.history["best"])) and not np.any(np.isnan(res.history["mean"]))
 
 
 def test_gradient_default_adam_converges():
-    res = tune.run(tune.Gradient(n_starts=3), SPHERE, jax.random.key(3), 200)
+    res = tune.run(tune.Gradient(n_starts=3), SPHERE, jax.random.key(3), 200, step_check=False)
     assert res.best_cost < 1e-6
 
 
@@ -102,4 +102,4 @@ def test_tuner_hyperparameter_errors():
     with pytest.raises(ValueError, match="bounds"):
         tune.FunctionObjective(sphere, [(1, 0)] * 3)
     with pytest.raises(ValueError, match="n_iters"):
-        tune.run(tune.PSO(), SPHERE, jax.random.key(0), 0)
+        tune.run(tune.PSO(), SPHERE, jax.random.key(0), 0, step_check=False)

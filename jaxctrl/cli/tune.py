@@ -3,6 +3,10 @@
     jaxctrl tune [--scenario S] [--controller C] [--params a,b,c] [--cost iste]
                  [--tuner pso,ga,nelder_mead,gradient] [--budget EVALS] [--seed K]
                  [--t1 T] [--dt DT] [--bounds a=LO:HI,...] [--out DIR]
+                 [--max-torque N,.. --max-torque-rate R --constraint max_error=E@T]
+                 [--no-resolve-steps] [--step-tolerance REL --torque-tolerance REL]
+                 [--cost a,b --weights W] [--uncertainty REL --n-uncertain N
+                 --disturbance-levels P,.. --aggregate max|mean|cvar:A] [--repeats K]
                  [--checkpoint FILE] [--checkpoint-every K] [--resume]
                  [--coordinator HOST:PORT --num-processes N --process-id I]
 
@@ -12,7 +16,12 @@ box [x/10, 10x] around the default gains (jaxctrl's tuned ones, `--gains thesis`
 printed ones, whose box holds no gain that rejects the step). Writes
 DIR/result.json (keyed by tuner name; with each best law's tail RMS error per joint over the
 last 20 % of the horizon, its peak torque and `tracks`, `tune.tracking`), DIR/config.json, DIR/history.csv and DIR/tuning.png (best cost against
-evaluations and against wall-clock time), and prints a table.
+evaluations and against wall-clock time), and prints a table. Every best point is re-run at
+dt/2 and dt/10 (`"step_check"` in result.json; a warning when it is not resolved); with a
+constraint flag, each constraint's value and whether it holds. Several costs (`--cost
+iste,tv`): the front instead (`cli/front.py`); `--uncertainty` / `--disturbance-levels`: also
+the held-out check (`cli/robust.py`); `--repeats K`: K seeds per tuner instead
+(`cli/repeats.py`).
 """
 
 from __future__ import annotations
@@ -145,6 +154,8 @@ def build_objective(args, usage_error):
     if params is None:
         params = (DEFAULTS["params"] if args.controller == "pidsmcb"
                   else ",".join(controllers.gain_names(args.controller)))
+    from .tune_limits import parse_constraints, parse_robust
+
     limits = parse_constraints(args, usage_error)
     robust = parse_robust(args, usage_error)
     # a torque constraint is checked at every step (peaks between samples count)
@@ -160,68 +171,6 @@ def build_objective(args, usage_error):
         if "step disturbance" in str(err):  # an unreachable limit: a usage error, before the run
             raise usage_error(f"--max-torque: {err}") from None
         raise
-
-
-def parse_robust(args, usage_error, seed=None) -> dict:
-    """The robust batch's options of `tune.objective` from the flags ({} without them)."""
-    out = {}
-    if not (math.isfinite(args.uncertainty) and 0.0 <= args.uncertainty < 1.0):
-        raise usage_error(f"--uncertainty must be in [0, 1), got {args.uncertainty}")
-    if args.uncertainty:
-        if args.n_uncertain < 1:
-            raise usage_error(f"--n-uncertain must be an integer >= 1, got {args.n_uncertain}")
-        out.update(uncertainty=args.uncertainty, n_uncertain=args.n_uncertain,
-                   seed=args.seed if seed is None else seed)
-    if args.disturbance_levels is not None:
-        try:
-            levels = [float(v) for v in args.disturbance_levels.split(",")]
-        except ValueError:
-            raise usage_error("--disturbance-levels expects percentages P,P,..., got "
-                              f"{args.disturbance_levels!r}") from None
-        if not levels or not all(math.isfinite(v) and v >= 0 for v in levels):
-            raise usage_error(f"--disturbance-levels must be percentages >= 0, got {args.disturbance_levels!r}")
-        out["disturbance_levels"] = levels
-    agg = args.aggregate
-    if agg not in ("mean", "max"):
-        alpha = agg[5:] if agg.startswith("cvar:") else ""
-        try:
-            ok = 0.0 < float(alpha) < 1.0
-        except ValueError:
-            ok = False
-        if not ok:
-            raise usage_error(f"--aggregate must be max, mean or cvar:A with 0 < A < 1, got {agg!r}")
-    out["aggregate"] = agg
-    return out
-
-
-def parse_constraints(args, usage_error) -> dict:
-    """{"max_torque": ..., "max_torque_rate": ..., "max_error": (E, after)} from the flags."""
-    limits = {}
-    if args.max_torque is not None:
-        try:
-            values = [float(v) for v in args.max_torque.split(",")]
-        except ValueError:
-            raise usage_error(f"--max-torque expects N or N,N,... (N m), got {args.max_torque!r}") from None
-        if not all(math.isfinite(v) and v > 0 for v in values):
-            raise usage_error(f"--max-torque must be positive, got {args.max_torque!r}")
-        limits["max_torque"] = values
-    if args.max_torque_rate is not None:
-        if not (math.isfinite(args.max_torque_rate) and args.max_torque_rate > 0):
-            raise usage_error(f"--max-torque-rate must be positive, got {args.max_torque_rate}")
-        limits["max_torque_rate"] = args.max_torque_rate
-    for item in args.constraint:
-        name, _, rest = item.partition("=")
-        value, _, after = rest.partition("@")
-        try:
-            if name.strip() != "max_error":
-                raise ValueError
-            e, t = float(value), float(after) if after else 0.0
-        except ValueError:
-            raise usage_error(f"--constraint expects max_error=E[@T], got {item!r}") from None
-        if not (math.isfinite(e) and e > 0 and math.isfinite(t) and t >= 0):
-            raise usage_error(f"--constraint max_error needs E > 0 and T >= 0, got {item!r}")
-        limits["max_error"] = (e, t)
-    return limits
 
 
 def make_tuner(name, population):
@@ -330,12 +279,14 @@ def cmd_tune(args, usage_error) -> int:
             print(warning, file=sys.stderr)
     payload = {name: {**r.as_dict(), **checked[name]} for name, r in results.items()}
     (out / "result.json").write_text(json.dumps(payload, indent=1))
+    from . import tune_limits
+
     config = dict(scenario=args.scenario, urdf=args.urdf, controller=args.controller, gains=args.gains,
                   params=list(objective.params),
                   cost=args.cost, budget=args.budget, seed=args.seed,
-                  constraints=parse_constraints(args, usage_error),
+                  constraints=tune_limits.parse_constraints(args, usage_error),
                   resolve_steps=args.resolve_steps,
-                  robust=parse_robust(args, usage_error),
+                  robust=tune_limits.parse_robust(args, usage_error),
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
                   bounds={p: [float(a), float(b)] for p, a, b in
                           zip(objective.params, objective.lo, objective.hi)})

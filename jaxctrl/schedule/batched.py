@@ -48,7 +48,7 @@ def _start(tuner, objective, key):
 
 def _chunk(tuner, objective, state, k_run, start, n_iters, length):
     """`tune.run`'s own loop on one problem, one device, no progress callback: (state, best)."""
-    state, (best, _, _) = _run_chunk(tuner, objective, _box(objective), state, k_run, start,
+    state, (best, *_) = _run_chunk(tuner, objective, _box(objective), state, k_run, start,
                                       n_iters, length, 1, None)
     return state, best
 

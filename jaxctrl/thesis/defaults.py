@@ -11,6 +11,21 @@ the loop is resolved by the scenario's step (the same tail error and peak torque
 oscillate, which ISTE alone would reward), and recorded with the command, its cost and the tail
 error with the printed gains beside. The boxes keep K_w / phi (and lambda) below ~2 / dt.
 `--check` re-simulates the shipped gains and prints their tail errors without tuning.
+
+Torque limits (`TORQUE_LIMITS`, per joint): the tuning runs under the torque the set-up implies
+(`--max-torque`) and the record says whether its peak torque holds it.
+- 2-DOF arm: the maximum operating torque the thesis states, 0.8e4 N m (§3.4).
+- 3-DOF arm: the thesis states none, and the 2-DOF's 0.8e4 N m cannot carry over: tracking the
+  §3.5 multi-sine exactly takes 1.17e4 / 6.4e3 / 2.6e3 N m (the inverse dynamics along q_d).
+  The limit is twice that plus the 800 N m step, rounded up to 1e3 N m: 2.5e4 / 1.4e4 / 6e3 N m
+  (`reference_torque`, tested).
+- OTDIRM (7.5 kg): none stated either; exact tracking takes 21 / 15 / 30 N m, so by the same
+  rule (twice that plus the disturbance's amplitude, 5 / 0.5 / 0.5 N m, rounded up to 10 N m)
+  50 / 40 / 70 N m.
+- The single link (whose 1 N m only scales its 10 % step: its gravity load alone exceeds it)
+  and the lab arm (a digital option carries the motors' limit): none (`torque_limit: null`).
+Every record lists the gains that still sit on a bound of their box (`box_corners`).
+`--annotate` writes both into the shipped records without tuning.
 """
 
 from __future__ import annotations
@@ -26,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 # TRACKS: 1e-2 rad (m for the OTDIRM's prismatic joint), the tail RMS error of "tracks"
+from ..tune.constraints import INFEASIBLE
 from ..tune.tracking import TRACKS, trajectory_tracking
 
 RESOLVED = 1.5  # peak-torque ratio between dt and dt / 10 of a loop the step resolves
@@ -34,6 +50,9 @@ _ARM_PID = "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4"
 _SMC_1MS = "lam=0.1:1000,K_w=1:2000,phi=1:10"  # K_w / phi <= 2000 /s at dt = 1e-3 s
 # the 2-DOF arm's 800 N m step needs K_w ~ 1e4: a wide boundary layer keeps K_w / phi <= 2000 /s
 _SMC_2DOF = "lam=0.1:1000,K_w=1:2e4,phi=10:20"
+# the maximum operating torque the thesis states for a scenario's set-up (module doc), N m
+TORQUE_LIMITS = {"two_link_ch3": (8000.0, 8000.0), "three_link_ch3": (25000.0, 14000.0, 6000.0),
+                 "otdirm_ch5": (50.0, 40.0, 70.0)}
 # (controller, scenario, params, bounds, population, iterations)
 PLAN = [
     ("pd", "single_link_ch2", "Kp,Kd", "Kp=0.01:1e5,Kd=0.1:1e4", 30, 40),
@@ -57,11 +76,59 @@ PLAN = [
 
 
 def tune_command(controller, scenario, params, bounds, population, iterations, out) -> list[str]:
-    """The `jaxctrl tune` argv of one plan entry."""
+    """The `jaxctrl tune` argv of one plan entry (under the scenario's torque limit, with the
+    step rule of `--resolve-steps`)."""
+    limit = TORQUE_LIMITS.get(scenario)
     return ["tune", "--scenario", scenario, "--controller", controller, "--params", params,
             "--bounds", bounds, "--tuner", "pso", "--population", str(population),
             "--budget", str(population * iterations), "--t1", "5", "--cost", "iste",
-            "--gains", "thesis", "--seed", "0", "--no-progress", "--out", str(out)]
+            "--gains", "thesis", "--seed", "0", "--no-progress",
+            *([] if limit is None else ["--max-torque", ",".join(f"{v:g}" for v in limit)]),
+            "--out", str(out)]
+
+
+def reference_torque(scenario_name) -> np.ndarray:
+    """max_t |tau_i| of exact tracking: the inverse dynamics along the reference (the plant's
+    friction included, no disturbance), per joint, on the scenario's grid."""
+    import jax
+
+    from .. import scenarios
+
+    scn = scenarios.make(scenario_name)
+    plant = scn.plant
+    ts = scn.t0 + scn.dt * np.arange(scn.n_steps + 1)
+    q, qd, qdd = jax.vmap(scn.reference)(ts)
+    tau = jax.vmap(lambda a, b, c: plant.mass_matrix(a) @ c + plant.coriolis(a, b) @ b
+                   + plant.gravity(a) + plant.friction(b))(q, qd, qdd)
+    return np.abs(np.asarray(tau)).max(axis=0)
+
+
+def box_corners(gains: dict, bounds: str, rel: float = 1e-3) -> list[str]:
+    """The gains within `rel` (relative, or 1e-12 absolute at a zero bound) of a bound of the
+    box `bounds` ("a=LO:HI,..."), as "name=lo" or "name=hi"."""
+    out = []
+    for item in bounds.split(","):
+        name, _, rng = item.partition("=")
+        lo, hi = (float(v) for v in rng.split(":"))
+        value = gains.get(name)
+        if value is None:
+            continue
+        for side, bound in (("lo", lo), ("hi", hi)):
+            if abs(value - bound) <= max(rel * abs(bound), 1e-12):
+                out.append(f"{name}={side}")
+    return out
+
+
+def annotate(record: dict, scenario: str, controller: str, bounds: str) -> dict:
+    """The record with its torque limit, its peak torque per joint and whether it holds the
+    limit, and its box corners."""
+    limit = TORQUE_LIMITS.get(scenario)
+    peaks = peak_torques(scenario, controller, **record["gains"])
+    return dict(record, torque_limit=None if limit is None else list(limit),
+                peak_torque_per_joint=peaks,
+                within_torque_limit=(None if limit is None else
+                                     bool(all(p <= l for p, l in zip(peaks, limit)))),
+                box_corners=box_corners(record["gains"], bounds))
 
 
 def tail_rms(scenario_name, controller, gains="default", dt_factor=1.0, **given):
@@ -76,6 +143,23 @@ def tail_rms(scenario_name, controller, gains="default", dt_factor=1.0, **given)
     ctrl = controllers.make(controller, scn.plant, gains=gains, **given)
     checked = trajectory_tracking(simulate(scn, ctrl, save_every=10))
     return checked["tail_rms"], max(checked["peak_torque"])
+
+
+def peak_torques(scenario_name, controller, **gains) -> list:
+    """max_t |tau_i| per joint of the controller with `gains` (others printed) on the scenario."""
+    from .. import controllers, scenarios
+    from ..simulate import simulate
+
+    scn = scenarios.make(scenario_name)
+    ctrl = controllers.make(controller, scn.plant, gains="thesis", **gains)
+    return trajectory_tracking(simulate(scn, ctrl, save_every=1))["peak_torque"]
+
+
+def limit_note(attempt: dict) -> str:
+    """Why a record does not hold its torque limit: the best law tuned under it."""
+    return (f"tuned under the limit ({attempt['command']}), the best law leaves a tail RMS error "
+            f"of {max(attempt['tail_rms']):.3g} (does not track: {TRACKS:g}) at a peak torque of "
+            f"{attempt['peak_torque']:.4g} N m; these gains track but exceed the limit")
 
 
 def _data_path() -> Path:
@@ -120,8 +204,32 @@ def run(only=None, path=None) -> dict:
         print(f"{controller}@{scenario}: ISTE {record['best_cost']:.3g}, tail RMS "
               f"{max(tuned):.3g} (printed {max(printed):.3g}), peak torque {peak:.4g} "
               f"({peak_fine:.4g} at dt / 10) {best}", flush=True)
+        record = annotate(record, scenario, controller, bounds)
+        if not (record["tracks"] and record["within_torque_limit"] is not False):
+            # no law of the box tracks within the limit: the shipped record stays, saying so
+            shipped = data["controllers"].get(controller, {}).get(_plant_of(scenario))
+            print(f"{controller}@{scenario}: no tracking law within the torque limit "
+                  f"(best: tail RMS {max(tuned):.3g}); the shipped record is kept", flush=True)
+            if shipped is not None:
+                shipped.update(annotate(shipped, scenario, controller, bounds),
+                               torque_limit_note=limit_note(record))
+                path.write_text(json.dumps(data, indent=1) + "\n")
+            continue
         data["controllers"].setdefault(controller, {})[_plant_of(scenario)] = record
         path.write_text(json.dumps(data, indent=1) + "\n")  # after every entry: resumable
+    return data
+
+
+def annotate_shipped(path=None) -> dict:
+    """`annotate` every shipped record of the plan, without tuning."""
+    path = _data_path() if path is None else Path(path)
+    data = json.loads(path.read_text())
+    for controller, scenario, params, bounds, *_ in PLAN:
+        records = data["controllers"].get(controller, {})
+        plant = _plant_of(scenario)
+        if plant in records:
+            records[plant] = annotate(records[plant], scenario, controller, bounds)
+    path.write_text(json.dumps(data, indent=1) + "\n")
     return data
 
 
@@ -137,7 +245,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m jaxctrl.thesis.defaults")
     parser.add_argument("--only", default=None, help="comma list of controller@scenario")
     parser.add_argument("--check", action="store_true", help="only re-simulate the shipped gains")
+    parser.add_argument("--annotate", action="store_true",
+                        help="only write torque limits and box corners into the shipped records")
     args = parser.parse_args(argv)
+    if args.annotate:
+        annotate_shipped()
+        return 0
     if args.check:
         for controller, scenario, tail in check():
             print(f"{controller:10s} {scenario:16s} tail RMS {tail:.3g}")

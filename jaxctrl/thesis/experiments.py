@@ -145,7 +145,8 @@ def _chatter_run(mode, out):
                 params = [g for g in controllers.gain_names(name) if g not in ("omega1", "omega2")]
                 obj = tune.objective(scn, name, params, cost=cost)
                 res = tune.run(tune.PSO(n_particles=mode.chatter_particles), obj,
-                               jax.random.key(0), mode.chatter_iters, progress=False)
+                               jax.random.key(0), mode.chatter_iters, progress=False,
+                               step_check=False)
                 best = simulate(scn, obj.controller_for(jnp.asarray(res.best_theta)), save_every=10)
                 rows.append(dict(pair=base, scenario=scenario, weight=w, controller=name,
                                  J=res.best_cost,

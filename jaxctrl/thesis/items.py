@@ -236,7 +236,7 @@ def _convergence_item(item_id, chapter, scenario, controller, params, bounds, se
         histories, rows = {}, []
         for name, tuner in tuners.items():
             n_iters = max(1, mode.tuner_budget // tuner.population_size(obj.dim))
-            r = tune.run(tuner, obj, jax.random.key(0), n_iters, progress=False)
+            r = tune.run(tuner, obj, jax.random.key(0), n_iters, progress=False, step_check=False)
             histories[name] = r.history
             rows.append(dict(tuner=name, best_cost=r.best_cost, n_evals=r.n_evals,
                              run_s=r.wall_s, compile_s=r.compile_s, best_params=r.best_params))

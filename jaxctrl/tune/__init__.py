@@ -30,7 +30,7 @@ from .ga import GA as GA
 from .gradient import Gradient as Gradient
 from .nelder_mead import NelderMead as NelderMead
 from .objective import COSTS as COSTS
-from .objective import FunctionObjective as FunctionObjective
+from .function_objective import FunctionObjective as FunctionObjective
 from .objective import Objective as Objective
 from .objective import objective as objective
 from .pso import PSO as PSO

@@ -188,6 +188,14 @@ def _forward_cost(objective):
     return objective.search_cost
 
 
+def grad_mode_of(tuner, dim):
+    """None for a tuner without gradients, else its mode ("auto" resolved by `auto_mode`)."""
+    if not tuner.needs_grad:
+        return None
+    mode = getattr(tuner, "mode", "reverse")
+    return auto_mode(dim) if mode == "auto" else mode
+
+
 def auto_mode(dim):
     """The autodiff mode "auto" picks for `dim` gains: forward up to `FORWARD_MAX_GAINS`,
     reverse above."""

@@ -20,14 +20,8 @@ import numpy as np
 from jax import lax
 
 from ._base import AbstractTuner, Box
-from .batch import _evaluate, auto_mode
+from .batch import _evaluate, grad_mode_of
 
-
-def _grad_mode(tuner, dim):
-    if not tuner.needs_grad:
-        return None
-    mode = getattr(tuner, "mode", "reverse")
-    return auto_mode(dim) if mode == "auto" else mode
 
 
 def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
@@ -41,7 +35,7 @@ def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
     box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
     k = keys.shape[0]
     extra = jnp.zeros((k,)) if extra is None else extra
-    mode = _grad_mode(tuner, objective.dim)
+    mode = grad_mode_of(tuner, objective.dim)
     if mode is not None and scalarise is not None:
         raise ValueError("tune: a gradient tuner needs the objective's own scalar cost")
 
@@ -117,7 +111,8 @@ def run_repeats(tuner: AbstractTuner, objective, keys, n_iters: int, target: Opt
     """K = len(keys) runs of `tuner` on `objective` as one vmapped batch (module doc); `keys`
     a (K,) array of JAX keys (e.g. `jax.random.split(key, K)`). target: the cost whose first
     reach is counted (default: the median of the K best costs)."""
-    from .objective import FunctionObjective, Objective
+    from .function_objective import FunctionObjective
+    from .objective import Objective
 
     owner = "tune.run_repeats"
     if not isinstance(tuner, AbstractTuner):

@@ -32,9 +32,10 @@ from ..fast_paths.xla_options import setup_options
 from .. import distributed as _distributed
 from . import checkpoint as _checkpoint
 from ._base import AbstractTuner, Box
-from .batch import _evaluate, _value_key, auto_mode, fast_paths_of
+from .batch import _evaluate, _value_key, fast_paths_of, grad_mode_of
 from .constraints import INFEASIBLE
-from .objective import FunctionObjective, Objective
+from .function_objective import FunctionObjective
+from .objective import Objective
 
 @dataclasses.dataclass
 class TuneResult:
@@ -105,7 +106,7 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
         def step(state):
             k_ask, k_tell = jax.random.split(jax.random.fold_in(key, i))
             z, state = tuner.ask(k_ask, state, box)
-            costs, grads = _evaluate(objective, z, n_devices, _grad_mode(tuner, z.shape[1]))
+            costs, grads = _evaluate(objective, z, n_devices, grad_mode_of(tuner, z.shape[1]))
             state = tuner.tell(k_tell, state, box, z, costs, grads)
             best = tuner.best(state)[1]
             finite = jnp.isfinite(costs)
@@ -132,12 +133,6 @@ def _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices,
 
 _COMPILED = BoundedCache(16)  # signature -> (compiled loop, its progress channel)
 
-
-def _grad_mode(tuner, dim):
-    if not tuner.needs_grad:
-        return None
-    mode = getattr(tuner, "mode", "reverse")
-    return auto_mode(dim) if mode == "auto" else mode
 
 
 def _compiled_chunk(objective, args, length, n_devices, report, replicated=None):

@@ -21,16 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .objective import at_step
 from .tracking import TAIL
 
 FACTORS = (1, 2, 10)
 COST_TOLERANCE, TORQUE_TOLERANCE = 0.1, 0.5
-
-
-def _at_step(scenario, factor):
-    import dataclasses
-
-    return dataclasses.replace(scenario, dt=scenario.dt / factor)
 
 
 def _subsampled(traj, every):
@@ -45,7 +40,7 @@ def _measures(objective, theta, factor):
     controller = objective.controller_for(np.asarray(theta, dtype=float))
     costs, peaks, tails = [], [], []
     for s in range(objective.n_scenarios):
-        scenario = _at_step(jax.tree_util.tree_map(lambda x: x[s], objective.scenarios), factor)
+        scenario = at_step(jax.tree_util.tree_map(lambda x: x[s], objective.scenarios), factor)
         # samples on the original dt grid: the peak torque is seen at every step of dt
         traj = simulate(scenario, controller, solver=objective.solver, save_every=factor,
                         dtype=objective.dtype)
