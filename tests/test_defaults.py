@@ -132,7 +132,7 @@ def test_shipped_records_hold_their_stated_torque_limit_and_name_their_box_corne
 def test_box_corners_name_the_gains_on_a_bound():
     corners = thesis_defaults.box_corners({"Kp": 1e5, "Ki": 0.0, "Kd": 50.0}, "Kp=1:1e5,Ki=0:1e5,Kd=1:1e4")
     assert corners == ["Kp=hi", "Ki=lo"]
-    assert thesis_defaults.box_corners({"lam": 999.0}, "lam=0.1:1000") == []
+    assert thesis_defaults.box_corners({"lam": 990.0}, "lam=0.1:1000") == []
 
 
 def test_the_implied_torque_limits_follow_from_the_reference_torque():

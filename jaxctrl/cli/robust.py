@@ -23,9 +23,11 @@ def held_out_costs(objective, theta) -> np.ndarray:
 
 
 def held_out_args(args) -> argparse.Namespace:
-    """The command's arguments with the held-out plants' seed."""
+    """The command's arguments with the held-out plants' seed (and no step rule: the costs
+    reported are the plants' own)."""
     held = argparse.Namespace(**vars(args))
     held.seed = args.seed + HELD_OUT_SEED_OFFSET
+    held.resolve_steps = False
     return held
 
 

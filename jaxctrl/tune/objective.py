@@ -159,7 +159,8 @@ class Objective(eqx.Module):
             for (a, b), tol in zip(((cost, cost_half), (_peak(traj), _peak(half))),
                                    self.resolve_steps):
                 change = jnp.abs(a - b) / jnp.maximum(jnp.abs(b), jnp.finfo(b.dtype).tiny)
-                margins.append(1.0 - jnp.where(jnp.isfinite(change), change, 0.0) / tol)
+                # the largest change of a front's costs: one margin per rule
+                margins.append(1.0 - jnp.max(jnp.where(jnp.isfinite(change), change, 0.0)) / tol)
         return _constraints.penalised(cost, margins)
 
     def per_scenario(self, theta) -> Array:
