@@ -22,11 +22,7 @@ def cmd_repeats(args, objective, tuners) -> int:
             for name, tuner in tuners.items()}
     target = float(np.median(np.concatenate([r.best_costs for r in runs.values()])))
     for r in runs.values():  # one target for all: the evaluations compare across tuners
-        reached = r.history <= target
-        r.target = target
-        r.evals_to_target = np.where(reached.any(axis=1),
-                                     (reached.argmax(axis=1) + 1) * (r.n_evals // r.history.shape[1]),
-                                     np.inf)
+        r.target, r.evals_to_target = target, r.evals_to(target)
     first = next(iter(runs))
     payload = {name: r.as_dict() for name, r in runs.items()}
     for name, r in runs.items():

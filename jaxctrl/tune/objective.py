@@ -173,7 +173,10 @@ class Objective(eqx.Module):
         return jax.vmap(lambda s: self._one(s, controller))(self.scenarios)
 
     def __call__(self, theta) -> Array:
-        costs = self.per_scenario(theta)
+        return self.aggregated(self.per_scenario(theta))
+
+    def aggregated(self, costs) -> Array:
+        """The batch's costs (n_scenarios, ...) as one, by `aggregate`."""
         if self.aggregate == "max":
             return jnp.max(costs, axis=0)
         if self.aggregate.startswith("cvar:"):  # the mean of the worst (1 - alpha) share

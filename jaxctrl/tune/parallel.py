@@ -90,6 +90,14 @@ class Repeats:
     wall_s: float
     compile_s: float
 
+    def evals_to(self, target: float) -> np.ndarray:
+        """Per seed, the evaluations until the running best first reaches `target` (inf:
+        never)."""
+        reached = self.history <= target
+        per_iteration = self.n_evals // self.history.shape[1]
+        return np.where(reached.any(axis=1), (reached.argmax(axis=1) + 1) * per_iteration,
+                        np.inf).astype(float)
+
     @property
     def median(self) -> float:
         return float(np.median(self.best_costs))
@@ -133,10 +141,10 @@ def run_repeats(tuner: AbstractTuner, objective, keys, n_iters: int, target: Opt
     best_costs = np.asarray(best_j, dtype=float)
     target = float(np.median(best_costs)) if target is None else float(target)
     population = values.shape[2]
-    reached = history <= target
-    evals = np.where(reached.any(axis=1), (reached.argmax(axis=1) + 1) * population, np.inf)
     thetas = np.asarray(jax.vmap(objective.decode)(best_z))
-    return Repeats(tuner=tuner.name, params=tuple(objective.params), best_costs=best_costs,
-                   best_thetas=thetas, history=history, target=target,
-                   evals_to_target=evals.astype(float), n_evals=int(values.shape[0] * population),
-                   wall_s=wall_s, compile_s=compile_s)
+    out = Repeats(tuner=tuner.name, params=tuple(objective.params), best_costs=best_costs,
+                  best_thetas=thetas, history=history, target=target,
+                  evals_to_target=np.empty(0), n_evals=int(values.shape[0] * population),
+                  wall_s=wall_s, compile_s=compile_s)
+    out.evals_to_target = out.evals_to(target)
+    return out

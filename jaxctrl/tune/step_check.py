@@ -35,23 +35,30 @@ def _subsampled(traj, every):
 
 
 def _measures(objective, theta, factor):
+    """(cost, peak torque, tail error) of theta at dt / factor over the objective's batch, the
+    scenarios in one vmapped rollout."""
     from ..simulate import simulate
 
     controller = objective.controller_for(np.asarray(theta, dtype=float))
-    costs, peaks, tails = [], [], []
-    for s in range(objective.n_scenarios):
-        scenario = at_step(jax.tree_util.tree_map(lambda x: x[s], objective.scenarios), factor)
+
+    def one(scenario):
         # samples on the original dt grid: the peak torque is seen at every step of dt
-        traj = simulate(scenario, controller, solver=objective.solver, save_every=factor,
-                        dtype=objective.dtype)
-        costs.append(float(objective.cost_of(_subsampled(traj, objective.save_every))))
-        e, tau = np.asarray(traj.error), np.asarray(traj.tau)
-        ok = int(traj.status) == 0 and np.all(np.isfinite(e)) and np.all(np.isfinite(tau))
-        peaks.append(float(np.abs(tau).max()) if ok else np.inf)
-        tail = e[int((1.0 - TAIL) * len(e)):]
-        tails.append(float(np.sqrt(np.mean(tail**2, axis=0)).max()) if ok else np.inf)
-    cost = max(costs) if objective.aggregate == "max" else float(np.mean(costs))
-    return cost, max(peaks), max(tails)
+        traj = simulate(at_step(scenario, factor), controller, solver=objective.solver,
+                        save_every=factor, dtype=objective.dtype,
+                        batched=objective.n_scenarios > 1)
+        cost = objective.cost_of(_subsampled(traj, objective.save_every))
+        e, tau = traj.error, traj.tau
+        ok = traj.ok & jnp.all(jnp.isfinite(e)) & jnp.all(jnp.isfinite(tau))
+        tail = e[int((1.0 - TAIL) * e.shape[0]):]
+        rms = jnp.max(jnp.sqrt(jnp.mean(tail**2, axis=0)))
+        return cost, jnp.where(ok, jnp.max(jnp.abs(tau)), jnp.inf), jnp.where(ok, rms, jnp.inf)
+
+    if objective.n_scenarios == 1:
+        measures = one(jax.tree_util.tree_map(lambda x: x[0], objective.scenarios))
+        costs, peaks, tails = (m[None] for m in measures)
+    else:
+        costs, peaks, tails = jax.jit(jax.vmap(one))(objective.scenarios)
+    return (float(objective.aggregated(costs)), float(jnp.max(peaks)), float(jnp.max(tails)))
 
 
 def _relative(values):
