@@ -6,7 +6,8 @@
 A manipulator's model terms are evaluated once per evaluation (`AbstractManipulator.at_state`)
 and handed to the controller wherever its nominal model is the plant (`plants.model_terms`);
 with the "entry_arithmetic" fast path the torque reaches qdd joint by joint
-(`kernels.entry_wise`). `jaxctrl.simulate` integrates `vector_field` and records `sample`.
+(`kernels.entry_wise`); a scenario's `speed_limit` governs qdd (`jaxctrl.speed_limit`).
+`jaxctrl.simulate` integrates `vector_field` and records `sample`.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from . import fast_paths as _fast_paths
 from .controllers import Measurement
 from .plants import AbstractManipulator
 from .plants._base import AtState, evaluated
+from .speed_limit import governed_acceleration
 
 
 def evaluated_plant(scenario, measurement):
@@ -44,8 +46,11 @@ def vector_field(t, y, args):
     plant = evaluated_plant(scenario, m)
     ref = scenario.reference(t)
     tau_d = scenario.disturbance(t, plant.n_dof)
+    limit = scenario.speed_limit
     with controller_context(plant):
-        entries = torque_entries(plant, controller, t, m, ref, ctrl_state)
+        # a speed-limited joint's acceleration is governed as a vector (speed_limit.py)
+        entries = None if limit is not None else torque_entries(plant, controller, t, m, ref,
+                                                                ctrl_state)
         if entries is not None:
             # joint by joint from the controller's torque to qdd (`kernels.entry_wise`)
             tau, d_ctrl = entries
@@ -54,6 +59,9 @@ def vector_field(t, y, args):
             return (qd, qdd), d_ctrl
         tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
+    if limit is not None:  # a rigid arm (scenarios.make checks): d_plant = (qd, qdd)
+        qd, qdd = d_plant
+        d_plant = (qd, governed_acceleration(plant.mass_matrix(m.q), m.qd, qdd, limit))
     return d_plant, d_ctrl
 
 

@@ -33,12 +33,14 @@ encoder quantisation, position noise, torque saturation) on any scenario, e.g. Â
 laboratory arm before it is built: `make("two_link_lab", sample_rate=1000.0,
 quantisation=jaxctrl.digital.RMCS_220X_RESOLUTION, torque_limit=2.0, noise=1e-4, noise_seed=0)`
 (Hz; rad per count; N m; rad standard deviation). Each is off (None) by default; the sample
-period must be a whole number of steps dt.
+period must be a whole number of steps dt. A servo's speed limit, `speed_limit=` rad/s (a
+scalar or one per joint; the RMCS-220X's 10 RPM is `jaxctrl.speed_limit.RPM * 10`), holds a
+rigid arm's joints at that speed (`jaxctrl.speed_limit`; fixed-step rollouts only).
 
 Overrides: `disturbance` (None or False for none, an AbstractDisturbance, or a function of t),
 `disturbance_percent` (step scenarios), `friction` (False: frictionless, True: thesis default,
 or a `jaxctrl.Friction`), `t1`, `dt`, `q0`, `qd0`, `plant` (a plant or a plant name),
-`reference`, `plant_params` (a dict of plant parameter overrides).
+`reference`, `plant_params` (a dict of plant parameter overrides), `speed_limit`.
 """
 
 from __future__ import annotations
@@ -100,6 +102,7 @@ class Scenario(eqx.Module):
     name: str = eqx.field(static=True, default="custom")
     max_torque: Optional[float] = eqx.field(static=True, default=None)
     sampling: Optional[Sampling] = None  # a digital controller's sampling (jaxctrl.digital)
+    speed_limit: Optional[Array] = None  # rad/s per joint (jaxctrl.speed_limit)
 
     def __check_init__(self):
         n = self.plant.n_dof
@@ -229,7 +232,7 @@ _REGISTRY: dict[str, Callable[[], dict]] = {
 
 _OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0", "qd0",
               "plant", "reference", "plant_params", "sample_rate", "quantisation", "torque_limit",
-              "noise", "noise_seed")
+              "noise", "noise_seed", "speed_limit")
 _SAMPLING = ("sample_rate", "quantisation", "torque_limit", "noise")
 _STEP_T = 1.0  # s, onset of the step disturbances
 
@@ -305,7 +308,28 @@ def make(name: str, **overrides) -> Scenario:
         name=name,
         max_torque=max_torque,
         sampling=_sampling(name, overrides, n, float(spec["dt"])),
+        speed_limit=_speed_limit(name, overrides.get("speed_limit"), plant, spec["qd0"]),
     )
+
+
+def _speed_limit(name, value, plant, qd0):
+    """The validated `speed_limit` override ((n,) array), or None."""
+    if value is None:
+        return None
+    owner = f"scenario {name!r}"
+    n = plant.n_dof
+    arr = np.asarray(value, dtype=float) if not isinstance(value, bool) else np.asarray(np.nan)
+    if arr.shape not in ((), (n,)) or not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+        raise ValueError(f"{owner}: parameter 'speed_limit' must be a positive number of rad/s "
+                         f"or {n} of them (one per joint), got {value!r}")
+    if not isinstance(plant, _plants.AbstractManipulator):
+        raise ValueError(f"{owner}: parameter 'speed_limit' needs a rigid arm (state (q, qd)), "
+                         f"got plant {type(plant).__name__}")
+    arr = np.broadcast_to(arr, (n,))
+    if np.any(np.abs(np.asarray(qd0, dtype=float)) > arr):
+        raise ValueError(f"{owner}: parameter 'qd0' ({np.asarray(qd0).tolist()}) exceeds "
+                         f"'speed_limit' ({arr.tolist()} rad/s)")
+    return jnp.asarray(arr)
 
 
 def _sampling(name, overrides, n, dt):

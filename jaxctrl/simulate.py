@@ -56,6 +56,7 @@ from .digital import Digital
 from .plants import AbstractManipulator
 from .plants._base import mass_matrix_is_bad, mass_matrix_message, same_module
 from .scenarios import Scenario
+from .speed_limit import clipped_speed
 
 STATUS_OK, STATUS_NONFINITE, STATUS_SOLVER_FAILED = 0, 1, 2
 
@@ -122,10 +123,12 @@ def _all_finite(tree):
     return jnp.all(jnp.stack(leaves)) if leaves else jnp.array(True)
 
 
-def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress, jump=None):
+def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress, jump=None,
+                  project=None):
     """Fixed steps with diffrax's solver step; returns the states at the n_saves + 1 samples.
     jump: None, or (period, f) with f(t, y) the state after a digital controller's sample,
-    applied after every `period`-th step (`jaxctrl.digital`)."""
+    applied after every `period`-th step (`jaxctrl.digital`). project: None, or y -> y applied
+    after every step (a speed limit's clip, `jaxctrl.speed_limit`)."""
     state0 = solver.init(term, t0, t0 + dt, y0, args)
     dtype = jnp.result_type(*jax.tree_util.tree_leaves(y0))
     dt_arr = jnp.asarray(dt, dtype=dtype)
@@ -136,6 +139,8 @@ def _scan_rollout(term, solver, y0, args, t0, dt, n_saves, save_every, progress,
         y1, _, _, solver_state, _ = solver.step(
             term, t, t + dt_arr, y, args, solver_state, made_jump=False
         )
+        if project is not None:
+            y1 = project(y1)
         if jump is not None:
             period, sample_at = jump
             sampled = sample_at(t + dt_arr, y1)
@@ -225,9 +230,15 @@ def _rollout(scenario, controller, options, fast, y0, t0, dt, ts, n_saves):
             y = (plant_state, controller.sample(t, m, scenario.reference(t), ctrl_state))
             return layout.split(y) if layout is not None else y
         jump = (controller.period_steps, sample_at)
+    project = None
+    if scenario.speed_limit is not None:
+        def project(y):
+            (q, qd), ctrl_state = layout.join(y) if layout is not None else y
+            y = ((q, clipped_speed(qd, scenario.speed_limit)), ctrl_state)
+            return layout.split(y) if layout is not None else y
     if _scanned(options.solver, options.stepsize_controller, options.engine):
         ys = _scan_rollout(term, solver, y0, args, t0, dt, n_saves, options.save_every,
-                           options.progress, jump)
+                           options.progress, jump, project)
         stats = {"num_steps": jnp.asarray(scenario.n_steps, jnp.int32),
                  "num_rejected_steps": jnp.asarray(0, jnp.int32)}
     else:
@@ -354,6 +365,10 @@ def simulate(
         if not jnp.issubdtype(dtype, jnp.floating):
             raise ValueError(f"simulate: parameter 'dtype' must be a floating dtype, got {dtype!r}")
         scenario, controller = _cast((scenario, controller), dtype)
+    if scenario.speed_limit is not None and not _scanned(solver, stepsize_controller, engine):
+        raise ValueError("simulate: a scenario with a speed_limit needs a fixed-step solver with "
+                         f"engine='scan' (the speed is clipped after every step), got "
+                         f"solver={solver!r}, engine={engine!r}")
     if scenario.sampling is not None:
         if not _scanned(solver, stepsize_controller, engine):
             raise ValueError("simulate: a scenario with sampling (sample_rate, quantisation, "

@@ -198,6 +198,22 @@ def test_the_front_is_non_dominated_and_matches_an_exhaustive_grid(pid_front):
         assert np.any(close), (c, front.costs)
 
 
+def test_a_front_of_one_weight_is_the_weighted_tuning(pid_front):
+    # weight (1, 0) minimises log ISTE: PSO compares costs only, so its run is tune.run's on
+    # ISTE with the same key, and the front's least ISTE is that run's best cost
+    obj, _ = pid_front
+    key = jax.random.key(3)
+    one = tune.pareto(obj, tune.PSO(n_particles=8), key, n_iters=4, weights=[[1.0, 0.0]])
+    iste = tune.objective(SCN, "pid", ["Kp", "Kd"], bounds={"Kp": (100.0, 1e5), "Kd": (10.0, 1e3)})
+    alone = tune.run(tune.PSO(n_particles=8), iste, jax.random.split(key, 1)[0], 4,
+                     progress=False, step_check=False)
+    np.testing.assert_allclose(one.costs[:, 0].min(), alone.best_cost, rtol=1e-9)
+    np.testing.assert_array_equal(one.weights, [[1.0, 0.0]])
+    for bad in ([[0.5, 0.4]], [[1.0, 0.0, 0.0]], [[-0.5, 1.5]]):
+        with pytest.raises(ValueError, match="parameter 'weights'"):
+            tune.pareto(obj, tune.PSO(n_particles=8), key, n_iters=1, weights=bad)
+
+
 def test_run_refuses_a_multi_cost_objective(pid_front):
     obj, _ = pid_front
     with pytest.raises(ValueError, match="tune.pareto"):

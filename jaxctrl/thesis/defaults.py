@@ -90,17 +90,11 @@ def tune_command(controller, scenario, params, bounds, population, iterations, o
 def reference_torque(scenario_name) -> np.ndarray:
     """max_t |tau_i| of exact tracking: the inverse dynamics along the reference (the plant's
     friction included, no disturbance), per joint, on the scenario's grid."""
-    import jax
-
     from .. import scenarios
+    from .printed_bounds import along_reference
 
-    scn = scenarios.make(scenario_name)
-    plant = scn.plant
-    ts = scn.t0 + scn.dt * np.arange(scn.n_steps + 1)
-    q, qd, qdd = jax.vmap(scn.reference)(ts)
-    tau = jax.vmap(lambda a, b, c: plant.mass_matrix(a) @ c + plant.coriolis(a, b) @ b
-                   + plant.gravity(a) + plant.friction(b))(q, qd, qdd)
-    return np.abs(np.asarray(tau)).max(axis=0)
+    _, tau, _, _ = along_reference(scenarios.make(scenario_name))
+    return np.abs(tau).max(axis=0)
 
 
 def box_corners(gains: dict, bounds: str, rel: float = 1e-3) -> list[str]:

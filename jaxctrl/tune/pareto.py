@@ -79,7 +79,7 @@ def non_dominated(costs) -> np.ndarray:
     return keep[chosen]
 
 
-def weights(n_weights: int, n_costs: int, key=None) -> np.ndarray:
+def default_weights(n_weights: int, n_costs: int, key=None) -> np.ndarray:
     """W weight vectors on the simplex: evenly spaced for two costs, else the corners and
     Dirichlet(1) draws."""
     if n_costs == 2:
@@ -101,10 +101,13 @@ def _scalarised(costs, w):
 
 
 def pareto(objective: Objective, tuner: Optional[AbstractTuner] = None, key=None,
-           n_iters: int = 15, n_weights: int = 16, devices: Optional[int] = 1) -> Front:
+           n_iters: int = 15, n_weights: int = 16, devices: Optional[int] = 1,
+           weights=None) -> Front:
     """The front of `objective`'s costs by a scalarisation sweep (module doc): `n_weights`
     populations of `tuner` (default `PSO(n_particles=16)`), `n_iters` iterations, every
-    weight's population in one evaluation per iteration."""
+    weight's population in one evaluation per iteration. `weights` (W, m), rows of
+    non-negative numbers summing to 1, replaces `default_weights(n_weights, m)` and may have
+    one row (one weighted tuning)."""
     from .pso import PSO
 
     owner = "tune.pareto"
@@ -116,11 +119,20 @@ def pareto(objective: Objective, tuner: Optional[AbstractTuner] = None, key=None
     if not isinstance(tuner, AbstractTuner) or tuner.needs_grad:
         raise ValueError(f"{owner}: parameter 'tuner' must be a population tuner (PSO, GA, "
                          f"NelderMead), got {type(tuner).__name__}")
-    for name, value, low in (("n_iters", n_iters, 1), ("n_weights", n_weights, 2)):
+    checks = (("n_iters", n_iters, 1),) + ((("n_weights", n_weights, 2),) if weights is None else ())
+    for name, value, low in checks:
         if not isinstance(value, (int, np.integer)) or value < low:
             raise ValueError(f"{owner}: parameter '{name}' must be an integer >= {low}, got {value!r}")
+    if weights is None:
+        weights = default_weights(n_weights, objective.n_costs)
+    weights = np.asarray(weights, dtype=float)
+    if (weights.ndim != 2 or weights.shape[1] != objective.n_costs or weights.shape[0] < 1
+            or np.any(weights < 0) or np.any(np.abs(weights.sum(axis=1) - 1.0) > 1e-9)):
+        raise ValueError(f"{owner}: parameter 'weights' must be (W, {objective.n_costs}) rows of "
+                         f"non-negative numbers summing to 1, got {weights.tolist()!r}")
+    n_weights = weights.shape[0]
     key = jax.random.key(0) if key is None else key
-    w = jnp.asarray(weights(n_weights, objective.n_costs), dtype=objective.lo.dtype)
+    w = jnp.asarray(weights, dtype=objective.lo.dtype)
     _, zs, costs, compile_s, wall = vmapped_tuners(
         objective, tuner, jax.random.split(key, n_weights), int(n_iters),
         scalarise=lambda values, w_k: _scalarised(values, w_k[None, :]), extra=w,
