@@ -45,7 +45,6 @@ def vector_field(t, y, args):
     m = Measurement(*scenario.plant.measure(plant_state))
     plant = evaluated_plant(scenario, m)
     ref = scenario.reference(t)
-    tau_d = scenario.disturbance(t, plant.n_dof)
     limit = scenario.speed_limit
     with controller_context(plant):
         # a speed-limited joint's acceleration is governed as a vector (speed_limit.py)
@@ -54,15 +53,29 @@ def vector_field(t, y, args):
         if entries is not None:
             # joint by joint from the controller's torque to qdd (`kernels.entry_wise`)
             tau, d_ctrl = entries
+            tau, tau_d = law_and_disturbance(scenario, t, tau)
             qdd = plant.forward_dynamics_entries([tau[i] + tau_d[i] for i in range(len(tau))])
             _, qd = plant_state  # a rigid arm's state, as in `AbstractManipulator.dynamics`
             return (qd, qdd), d_ctrl
         tau, d_ctrl = controller.torque_and_derivative(t, m, ref, ctrl_state)
+    tau, tau_d = law_and_disturbance(scenario, t, tau)
     d_plant = plant.dynamics(t, plant_state, tau + tau_d)
     if limit is not None:  # a rigid arm (scenarios.make checks): d_plant = (qd, qdd)
         qd, qdd = d_plant
         d_plant = (qd, governed_acceleration(plant.mass_matrix(m.q), m.qd, qdd, limit))
     return d_plant, d_ctrl
+
+
+def law_and_disturbance(scenario, t, tau):
+    """(the law's torque, tau_d) at t from the controller's torque ((n,) or n entries): with
+    `scenario.disturbance_feedforward`, the law is (2.1)'s computed torque with tau_d fed
+    forward, tau - tau_d, which cancels a known torque-independent disturbance."""
+    tau_d = scenario.disturbance.on_torque(t, tau)
+    if not scenario.disturbance_feedforward:
+        return tau, tau_d
+    if isinstance(tau, (list, tuple)):
+        return [tau[i] - tau_d[i] for i in range(len(tau))], tau_d
+    return tau - tau_d, tau_d
 
 
 def torque_entries(plant, controller, t, m, ref, ctrl_state):
@@ -84,7 +97,6 @@ def sample(t, y, args):
     with controller_context(evaluated_plant(scenario, m)):
         tau = controller(t, m, ref, ctrl_state)
         outputs = controller.outputs(t, m, ref, ctrl_state)
-    return dict(
-        q=m.q, qd=m.qd, q_ref=ref.q, qd_ref=ref.qd, tau=tau,
-        tau_d=scenario.disturbance(t, scenario.n_dof), outputs=outputs,
-    )
+    tau, tau_d = law_and_disturbance(scenario, t, tau)
+    return dict(q=m.q, qd=m.qd, q_ref=ref.q, qd_ref=ref.qd, tau=tau, tau_d=tau_d,
+                outputs=outputs)

@@ -35,6 +35,11 @@ class AbstractDisturbance(eqx.Module):
     def __call__(self, t, n_dof: int) -> Vector:
         """tau_d at time t for an n_dof plant."""
 
+    def on_torque(self, t, tau) -> Vector:
+        """tau_d at time t beside the law's torque tau ((n,) or a list of n entries): the
+        closed loop asks this; only a torque-dependent disturbance reads tau."""
+        return self(t, len(tau))
+
 
 class NoDisturbance(AbstractDisturbance):
     """tau_d = 0."""
@@ -64,6 +69,29 @@ class StepDisturbance(AbstractDisturbance):
     def __call__(self, t, n_dof: int) -> Vector:
         on = (t >= self.t_step).astype(self.magnitude.dtype)
         return jnp.broadcast_to(self.magnitude * on, (n_dof,))
+
+
+class ProportionalDisturbance(AbstractDisturbance):
+    """tau_d = fraction * tau for t >= t_step: a disturbance proportional to the law's own
+    torque (an actuator gain error of `fraction`), the reading of Ch 3's "x % disturbance in
+    the input torque" under which J hardly depends on x (`scenarios.make(...,
+    disturbance_form="proportional")`)."""
+
+    fraction: Array
+    t_step: Array
+
+    def __init__(self, fraction, t_step=0.0):
+        check_nonnegative("ProportionalDisturbance", "fraction", fraction)
+        self.fraction = jnp.asarray(fraction, dtype=float)
+        self.t_step = jnp.asarray(t_step, dtype=float)
+
+    def __call__(self, t, n_dof: int) -> Vector:
+        raise TypeError("ProportionalDisturbance depends on the law's torque: call "
+                        "on_torque(t, tau)")
+
+    def on_torque(self, t, tau) -> Vector:
+        on = (t >= self.t_step).astype(self.fraction.dtype)
+        return self.fraction * on * jnp.stack(list(tau))
 
 
 class SinusoidalDisturbance(AbstractDisturbance):

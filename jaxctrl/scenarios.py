@@ -40,7 +40,11 @@ rigid arm's joints at that speed (`jaxctrl.speed_limit`; fixed-step rollouts onl
 Overrides: `disturbance` (None or False for none, an AbstractDisturbance, or a function of t),
 `disturbance_percent` (step scenarios), `friction` (False: frictionless, True: thesis default,
 or a `jaxctrl.Friction`), `t1`, `dt`, `q0`, `qd0`, `plant` (a plant or a plant name),
-`reference`, `plant_params` (a dict of plant parameter overrides), `speed_limit`.
+`reference`, `plant_params` (a dict of plant parameter overrides), `speed_limit`;
+two readings of Ch 2-3's disturbance: `disturbance_feedforward=True` (the computed torque
+(2.1)/(2.4) as printed, with + tau_d: the law feeds the known disturbance forward) and, on the
+step scenarios, `disturbance_form="proportional"` (tau_d = percent / 100 * tau after t_step,
+`ProportionalDisturbance`, in place of a step of percent % of the maximum torque).
 """
 
 from __future__ import annotations
@@ -55,9 +59,10 @@ import numpy as np
 
 from . import plants as _plants
 from ._custom_types import Array
-from ._validation import check_positive, check_unknown, is_concrete
+from ._validation import check_choice, check_positive, check_unknown, is_concrete
 from .disturbances import (
     AbstractDisturbance,
+    ProportionalDisturbance,
     SinusoidalDisturbance,
     StepDisturbance,
     as_disturbance,
@@ -103,6 +108,8 @@ class Scenario(eqx.Module):
     max_torque: Optional[float] = eqx.field(static=True, default=None)
     sampling: Optional[Sampling] = None  # a digital controller's sampling (jaxctrl.digital)
     speed_limit: Optional[Array] = None  # rad/s per joint (jaxctrl.speed_limit)
+    # (2.1)/(2.4) as printed: the law feeds the (known) disturbance forward, tau - tau_d
+    disturbance_feedforward: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         n = self.plant.n_dof
@@ -232,7 +239,7 @@ _REGISTRY: dict[str, Callable[[], dict]] = {
 
 _OVERRIDES = ("disturbance", "disturbance_percent", "friction", "t1", "dt", "q0", "qd0",
               "plant", "reference", "plant_params", "sample_rate", "quantisation", "torque_limit",
-              "noise", "noise_seed", "speed_limit")
+              "noise", "noise_seed", "speed_limit", "disturbance_feedforward", "disturbance_form")
 _SAMPLING = ("sample_rate", "quantisation", "torque_limit", "noise")
 _STEP_T = 1.0  # s, onset of the step disturbances
 
@@ -278,13 +285,24 @@ def make(name: str, **overrides) -> Scenario:
         disturbance = as_disturbance(overrides["disturbance"])
     elif "step_percent" in spec:
         percent = spec.get("disturbance_percent", spec["step_percent"])
-        disturbance = StepDisturbance.percent_of_max(percent, spec.get("step_of", max_torque), n,
-                                                     t_step=_STEP_T)
+        form = overrides.get("disturbance_form", "step")
+        check_choice(f"scenario {name!r}", "disturbance_form", form, ("step", "proportional"))
+        disturbance = (StepDisturbance.percent_of_max(percent, spec.get("step_of", max_torque), n,
+                                                      t_step=_STEP_T) if form == "step"
+                       else ProportionalDisturbance(0.01 * percent, t_step=_STEP_T))
     else:
         disturbance = spec["disturbance"]
-    if "disturbance_percent" in overrides and "step_percent" not in spec:
-        raise ValueError(f"scenario {name!r}: 'disturbance_percent' applies only to the step "
-                         f"scenarios {_step_scenarios()}")
+    for label in ("disturbance_percent", "disturbance_form"):
+        if label in overrides and "step_percent" not in spec:
+            raise ValueError(f"scenario {name!r}: '{label}' applies only to the step "
+                             f"scenarios {_step_scenarios()}")
+    feedforward = overrides.get("disturbance_feedforward", False)
+    if not isinstance(feedforward, bool):
+        raise ValueError(f"scenario {name!r}: parameter 'disturbance_feedforward' must be True or "
+                         f"False, got {feedforward!r}")
+    if feedforward and isinstance(disturbance, ProportionalDisturbance):
+        raise ValueError(f"scenario {name!r}: 'disturbance_feedforward' needs a disturbance "
+                         "that does not depend on the torque (not disturbance_form='proportional')")
 
     def vec(label, value):
         arr = jnp.asarray(value, dtype=float)
@@ -309,6 +327,7 @@ def make(name: str, **overrides) -> Scenario:
         max_torque=max_torque,
         sampling=_sampling(name, overrides, n, float(spec["dt"])),
         speed_limit=_speed_limit(name, overrides.get("speed_limit"), plant, spec["qd0"]),
+        disturbance_feedforward=feedforward,
     )
 
 

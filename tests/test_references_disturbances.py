@@ -86,3 +86,43 @@ def test_perturb_parameters_under_vmap():
         perturb_parameters(arm, keys[0], 0.1, names=["mass"])
     with pytest.raises(ValueError, match="'relative'"):
         perturb_parameters(arm, keys[0], 1.5)
+
+
+def test_a_proportional_disturbance_scales_the_laws_torque():
+    from jaxctrl import controllers, scenarios, simulate
+    from jaxctrl.disturbances import ProportionalDisturbance
+
+    d = ProportionalDisturbance(0.1, t_step=1.0)
+    np.testing.assert_allclose(np.asarray(d.on_torque(2.0, jnp.array([3.0, -4.0]))), [0.3, -0.4])
+    np.testing.assert_allclose(np.asarray(d.on_torque(0.5, jnp.array([3.0, -4.0]))), [0.0, 0.0])
+    with pytest.raises(TypeError, match="on_torque"):
+        d(2.0, 2)
+    scn = scenarios.make("two_link_ch3", t1=1.5, disturbance_form="proportional")
+    traj = simulate(scn, controllers.make("smc", scn.plant))
+    ts, tau, tau_d = (np.asarray(x) for x in (traj.ts, traj.tau, traj.tau_d))
+    np.testing.assert_allclose(tau_d[ts >= 1.0], 0.1 * tau[ts >= 1.0], rtol=1e-12)
+    assert np.all(tau_d[ts < 1.0] == 0.0)
+    with pytest.raises(ValueError, match="disturbance_form"):
+        scenarios.make("two_link_ch3", disturbance_form="ramp")
+    with pytest.raises(ValueError, match="'disturbance_form' applies only"):
+        scenarios.make("otdirm_ch4", disturbance_form="proportional")
+
+
+def test_the_printed_feed_forward_cancels_the_disturbance():
+    # (2.1)/(2.4) with + tau_d: the law feeds the known disturbance forward, so the plant
+    # moves as without it, and the law's torque carries -tau_d
+    from jaxctrl import controllers, scenarios, simulate
+
+    runs = {}
+    for label, over in (("none", dict(disturbance=None)), ("fed", dict(disturbance_feedforward=True)),
+                        ("plain", {})):
+        scn = scenarios.make("two_link_ch3", t1=1.5, **over)
+        runs[label] = simulate(scn, controllers.make("smc", scn.plant))
+    np.testing.assert_allclose(np.asarray(runs["fed"].q), np.asarray(runs["none"].q), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(runs["fed"].tau),
+                               np.asarray(runs["none"].tau) - np.asarray(runs["fed"].tau_d), atol=1e-9)
+    assert np.max(np.abs(np.asarray(runs["plain"].q) - np.asarray(runs["none"].q))) > 1e-6
+    with pytest.raises(ValueError, match="'disturbance_feedforward' must be True or False"):
+        scenarios.make("two_link_ch3", disturbance_feedforward="yes")
+    with pytest.raises(ValueError, match="does not depend on the torque"):
+        scenarios.make("two_link_ch3", disturbance_feedforward=True, disturbance_form="proportional")

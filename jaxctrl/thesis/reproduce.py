@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import experiments, printed_bounds
+from . import experiments, other_readings, printed_bounds
 from .claims import claims, format_claims
 from .items import FULL, QUICK, _compare_item, _convergence_item, _overlay_item, _study_item, jsonable
 from .tables import tables as thesis_tables
@@ -76,7 +76,7 @@ ITEMS = [
                   ("5.13.1", "5.13.2", "5.13.3"), ("Figs 5.9-5.11", "MSE", "box plots"),
                   (12.0, 60.0)),
     experiments.REACHING,
-    printed_bounds.item(),
+    printed_bounds.item(), other_readings.CH3_DISTURBANCE, other_readings.CH45_PRINTED,
 ]
 ITEM_IDS = [item.id for item in ITEMS]
 
