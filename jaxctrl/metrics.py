@@ -110,6 +110,16 @@ def reaching_time(ts, s, tol) -> Array:
     return t[0] if s.ndim == 1 else t
 
 
+def observer_convergence(ts, q_tilde, p_tilde, tol_q=1e-3, tol_p=1e-2) -> dict:
+    """An observer's convergence, (4.92)-(4.93): per joint the time after which |q~| <= tol_q
+    and |p~| <= tol_p for the rest of the record (`reaching_time`; inf: never), and the time
+    average (1/T) int ||p~||^2 dt that (4.93) bounds by 2 V(0) / ((Lambda3 - 2) T)."""
+    ts, p_tilde = jnp.asarray(ts), jnp.asarray(p_tilde)
+    horizon = ts[-1] - ts[0]
+    return dict(t_q=reaching_time(ts, q_tilde, tol_q), t_p=reaching_time(ts, p_tilde, tol_p),
+                mean_p_tilde_sq=_trapezoid(ts, jnp.sum(p_tilde * p_tilde, axis=-1)) / horizon)
+
+
 def tsmc_reaching_time(e0, lam, omega1, omega2) -> Array:
     """Eq. (5.18) as printed: t_s = lambda Omega2 / (Omega1 - Omega2) |e0|^(1 - Omega1/Omega2)."""
     return lam * omega2 / (omega1 - omega2) * jnp.abs(e0) ** (1 - omega1 / omega2)

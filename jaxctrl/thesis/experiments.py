@@ -181,24 +181,25 @@ def _lab_run(mode, out):
 
     rows = lab_experiment(t1=mode.lab_t1)
     traces = {}
-    for label in ("continuous (the model alone)", "0.2 deg encoder quantisation", "all four"):
+    for label in ("continuous (the model alone)", "0.2 deg encoder quantisation",
+                  "10 RPM servo speed limit", "all four + 10 RPM"):
         scn = scenarios.make("two_link_lab", t1=min(mode.lab_t1, 10.0), **EFFECTS[label])
         traces[label] = figures.Trace.of(simulate(scn, controllers.make("bsmc", scn.plant)))
     _save_traces(out, "lab", traces)
     path = _fig(out, "lab_arm")
-    figures.overlay(traces, out / path, "BSMC on the laboratory arm: digital effects")
+    figures.overlay(traces, out / path, "BSMC on the laboratory arm: digital effects and the 10 RPM servo limit")
     return jsonable({"rows": rows, "figures": [path]})
 
 
 def _lab_format(result, mode):
     from .lab import format_lab
 
-    return "\n".join([f"BSMC on `two_link_lab` over 0..{mode.lab_t1:g} s.", "",
+    return "\n".join([f"BSMC and NNAOBSMC on `two_link_lab` over 0..{mode.lab_t1:g} s.", "",
                       format_lab(result["rows"]), "", *_figure_lines(result)])
 
 
 LAB = Item("lab_arm", 4, "§4.8.2: the laboratory arm with a digital implementation", (),
-           _lab_run, _lab_format, (15.0, 60.0))
+           _lab_run, _lab_format, (27.0, 90.0))
 
 
 # --- input data: Table 4.8.1 -----------------------------------------------------------------

@@ -6,7 +6,8 @@
   4.25-4.27, 5.12-5.14);
 - `torque_boxplot`: notched box plots of the torque per joint with means and outliers
   (Figs 4.28-4.30, 5.15-5.17);
-- `convergence`: the tuners' best cost against evaluations and wall-clock time.
+- `convergence`: the tuners' best cost against evaluations and wall-clock time;
+- `observer_errors`: the NN observer's estimation errors |q~| and |p~| against time (4.92)-(4.93).
 """
 
 from __future__ import annotations
@@ -157,4 +158,32 @@ def convergence(histories: dict, path, title: str = ""):
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def observer_errors(errors: dict, path, title: str = ""):
+    """|q~| and |p~| per joint against time, one colour per law (log scale); errors
+    {label: (ts, q_tilde (T, n), p_tilde (T, n))}."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    lows = [[], []]
+    for k, (label, (ts, q_tilde, p_tilde)) in enumerate(errors.items()):
+        colour = f"C{k}"
+        for j in range(q_tilde.shape[1]):
+            style = dict(color=colour, lw=0.9, ls=("-", "--", ":")[j % 3],
+                         label=f"{label} joint {j + 1}")
+            for a, x in enumerate((q_tilde[1:, j], p_tilde[1:, j])):  # both start at 0
+                axes[a].plot(ts[1:], np.abs(x), **style)
+                lows[a].append(np.percentile(np.abs(x), 1))
+    for ax, low, name in zip(axes, lows, ("|q~| = |q - q_hat| [rad]", "|p~| = |qd - p_hat| [rad/s]")):
+        ax.set_yscale("log")
+        if low:  # the dips through zero would stretch the axis to 1e-16
+            ax.set_ylim(bottom=max(1e-12, 0.3 * min(low)))
+        ax.set_xlabel("t [s]")
+        ax.set_title(name)
+        ax.grid(alpha=0.3, which="both")
+    axes[1].legend(fontsize=6, ncol=2)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     plt.close(fig)
