@@ -176,7 +176,7 @@ def _scheduling(results):
             flags.append(a.p > 0.05)
             parts.append(f"Table {table}: F = {a.F:.2f}, p = {a.p:.2f}")
         out.append(dict(claim="no significant difference between PSO, NN and ANFIS (one-way "
-                              "ANOVA, 5 %)", thesis="Figs 3.15-3.16", verdict=_verdict(flags),
+                              "ANOVA, 5 %)", thesis="Fig 3.15", verdict=_verdict(flags),
                         evidence="; ".join(parts), item="study.scheduling"))
     return out
 

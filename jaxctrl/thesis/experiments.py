@@ -199,7 +199,7 @@ def _lab_format(result, mode):
 
 
 LAB = Item("lab_arm", 4, "§4.8.2: the laboratory arm with a digital implementation", (),
-           _lab_run, _lab_format, (27.0, 90.0))
+           _lab_run, _lab_format, (27.0, 90.0), figure_labels=("Figs 4.32-4.36",))
 
 
 # --- input data: Table 4.8.1 -----------------------------------------------------------------

@@ -7,6 +7,7 @@
 - `torque_boxplot`: notched box plots of the torque per joint with means and outliers
   (Figs 4.28-4.30, 5.15-5.17);
 - `convergence`: the tuners' best cost against evaluations and wall-clock time;
+- `anova_boxes`: side-by-side box plots of log10 J per approach over the test levels (Fig 3.15);
 - `observer_errors`: the NN observer's estimation errors |q~| and |p~| against time (4.92)-(4.93).
 """
 
@@ -17,6 +18,33 @@ import dataclasses
 import numpy as np
 
 MAX_POINTS = 3000  # samples kept per trace: enough for the figures, small on disk
+EXTRA = "jaxctrl extra (no thesis figure)"  # the label of a figure the thesis does not have
+
+
+def thesis_figures() -> dict:
+    """{"4.25": "MSE of link 1", ...}: the thesis's list of figures (number: caption)."""
+    import json
+    from pathlib import Path
+
+    return json.loads((Path(__file__).with_name("thesis_figures.json")).read_text(encoding="utf-8"))
+
+
+def figure_numbers(label: str) -> list[str]:
+    """The thesis figures a label names: "Fig 2.15" -> ["2.15"], "Figs 4.16-4.24" -> 4.16 ..
+    4.24 (one chapter); [] for `EXTRA`. A label of any other form is refused."""
+    import re
+
+    if label.startswith(EXTRA):
+        return []
+    m = re.fullmatch(r"Figs? (\d+)\.(\d+)(?:-(\d+)\.(\d+))?", label)
+    if m is None:
+        raise ValueError(f"figure label {label!r}: expected 'Fig C.N', 'Figs C.N-C.M' or {EXTRA!r}")
+    chapter, first, end_chapter, last = m.groups()
+    if last is None:
+        return [f"{chapter}.{first}"]
+    if end_chapter != chapter or int(last) < int(first):
+        raise ValueError(f"figure label {label!r}: a range within one chapter, in order")
+    return [f"{chapter}.{k}" for k in range(int(first), int(last) + 1)]
 
 
 @dataclasses.dataclass
@@ -183,6 +211,24 @@ def observer_errors(errors: dict, path, title: str = ""):
         ax.set_title(name)
         ax.grid(alpha=0.3, which="both")
     axes[1].legend(fontsize=6, ncol=2)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def anova_boxes(panels: dict, path, title: str = ""):
+    """Side-by-side box plots of log10 J, one box per approach and one panel per data set
+    (Fig 3.15's anova1 plots); panels {panel title: {approach: J values over the levels}}."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.3 * len(panels), 3.8), squeeze=False)
+    for ax, (name, groups) in zip(axes[0], panels.items()):
+        labels = list(groups)
+        ax.boxplot([np.log10(np.asarray(groups[k], dtype=float)) for k in labels], showmeans=True)
+        ax.set_xticks(range(1, len(labels) + 1), labels)
+        ax.set_ylabel("log10 J")
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)

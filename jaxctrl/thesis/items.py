@@ -75,6 +75,7 @@ class Item:
     format: Callable  # (result, mode) -> markdown
     seconds: tuple  # expected (quick, full) seconds on a 2-core CPU
     input_tables: tuple = ()  # tables that are input data, shown beside the values used
+    figure_labels: tuple = ()  # the thesis figure each of its figures stands for (figures.EXTRA: none)
 
 
 def jsonable(x):
@@ -138,13 +139,19 @@ def _study_item(key, chapter, title, tids, seconds):
         budget = mode.schedule_budget if key == "scheduling" else mode.study_budget
         t1 = mode.schedule_t1 if key == "scheduling" else mode.study_t1
         res = study.run_study(budget, t1, (key,), seed=0)
-        return jsonable({"rows": res[key], "orderings": res["orderings"]})
+        result = jsonable({"rows": res[key], "orderings": res["orderings"]})
+        if key == "scheduling":
+            path = _fig(out, "anova_scheduling")
+            figures.anova_boxes(_anova_panels(result["rows"]), out / path,
+                                "J of PSO, NN and ANFIS over the test levels (Fig 3.15)")
+            result["figures"] = [path]
+        return result
 
     def fmt(result, mode):
         if key == "scheduling":
             from .study import _format_scheduling
 
-            return "\n".join(_format_scheduling(result["rows"]))
+            return "\n".join([*_format_scheduling(result["rows"]), "", *_figure_lines(result)])
         lines = ["| table | controller | criterion | tuner | dist % | J (jaxctrl) | J (printed) | "
                  "gains (jaxctrl) | gains (printed) |", "|---|---|---|---|---|---|---|---|---|"]
         for r in result["rows"]:
@@ -158,7 +165,24 @@ def _study_item(key, chapter, title, tids, seconds):
                          f"{r['tuner']} | {pct} | {r['best_cost']:.4g} | {j} | {ours} | {printed} |")
         return "\n".join(lines)
 
-    return Item(f"study.{key}", chapter, title, tids, run, fmt, seconds)
+    return Item(f"study.{key}", chapter, title, tids, run, fmt, seconds,
+                figure_labels=("Fig 3.15",) if key == "scheduling" else ())
+
+
+def _anova_panels(rows) -> dict:
+    """Fig 3.15's groups: jaxctrl's J per approach over the test levels for each comparison
+    table, and the thesis's own Table 3.5.5."""
+    panels = {}
+    for table in sorted({r["table"] for r in rows if r["kind"] == "comparison"}):
+        sel = [r for r in rows if r["kind"] == "comparison" and r["table"] == table]
+        panels[f"jaxctrl, Table {table}"] = {k: [r[f"J_{k if k != 'PSO' else 'pso'}"] for r in sel]
+                                             for k in ("PSO", "NN", "ANFIS")}
+    printed = thesis_tables()["3.5.5"]
+    cols = printed["columns"]
+    panels["printed, Table 3.5.5"] = {
+        name: [r["values"][cols.index(col)] for r in printed["rows"]]
+        for name, col in (("PSO", "J"), ("NN", "J_{NN}"), ("ANFIS", "J_{ANF}"))}
+    return panels
 
 
 # --- Ch 4-5 comparisons (jaxctrl.thesis.compare) ---------------------------------------------
@@ -186,7 +210,7 @@ def _compare_item(item_id, chapter, scenario, names, tids, figs, seconds):
         return "\n".join([format_table(result["comparison"]), "", *_figure_lines(result)])
 
     return Item(item_id, chapter, f"{', '.join(n.upper() for n in names)} on {scenario}", tids,
-                run, fmt, seconds)
+                run, fmt, seconds, figure_labels=tuple(figs))
 
 
 # --- Ch 2-3 figures: overlays of controllers and disturbance levels ---------------------------
@@ -220,7 +244,8 @@ def _overlay_item(item_id, chapter, groups, seconds, title):
                          f"{r['iste']:.3g} | {r['tail_rms']:.3g} |")
         return "\n".join([*lines, "", *_figure_lines(result)])
 
-    return Item(item_id, chapter, title, (), run, fmt, seconds)
+    return Item(item_id, chapter, title, (), run, fmt, seconds,
+                figure_labels=tuple(label for label, _, _ in groups))
 
 
 def _convergence_item(item_id, chapter, scenario, controller, params, bounds, seconds):
@@ -252,4 +277,4 @@ def _convergence_item(item_id, chapter, scenario, controller, params, bounds, se
         return "\n".join([*lines, "", *_figure_lines(result)])
 
     return Item(item_id, chapter, f"tuners' convergence: {controller} on {scenario}", (), run,
-                fmt, seconds)
+                fmt, seconds, figure_labels=(figures.EXTRA,))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import figures
 from .experiments import OBSERVER_LAWS, _rollout
 from .items import Item, _fig, _figure_lines, jsonable
 
@@ -14,7 +15,6 @@ TOL_Q, TOL_P = 1e-3, 1e-2  # rad, rad/s: the settling bands
 
 def run(mode, out):
     from .. import metrics
-    from . import figures
 
     rows, errors = [], {}
     for law, scenario in OBSERVER_LAWS.items():
@@ -54,4 +54,4 @@ def format_result(result, mode) -> str:
 
 OBSERVER_CONVERGENCE = Item("observer.convergence", 4, "the NN observer's estimation errors "
                             "q~ and p~ over time, (4.92)-(4.93)", (), run, format_result,
-                            (14.0, 120.0))
+                            (14.0, 120.0), figure_labels=(figures.EXTRA,))
