@@ -33,7 +33,7 @@ def test_gain_scheduling_notebook_runs(monkeypatch):
 # notebook above stays in the default suite
 @pytest.mark.slow
 @pytest.mark.parametrize("chapter, expected", [
-    (2, "J rises with the disturbance"), (3, "3.5.1"), (4, "4.8.3"), (5, "(5.77)")])
+    (2, "disturbance rejection capacity"), (3, "3.5.1"), (4, "4.8.3"), (5, "(5.77)")])
 def test_chapter_notebooks_run(chapter, expected, monkeypatch, tmp_path):
     outputs = _execute(f"0{chapter}_chapter{chapter}.ipynb", monkeypatch, 900,
                        JAXCTRL_NOTEBOOK_SMALL="1", JAXCTRL_NOTEBOOK_OUT=str(tmp_path))

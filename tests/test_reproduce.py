@@ -59,29 +59,55 @@ def test_an_interrupted_run_resumes_with_the_finished_items(monkeypatch, tmp_pat
     assert json.loads((tmp_path / "report.json").read_text())["mode"] == "full"
 
 
+def _tuning(controller, tuner, cost, j, percent=None):
+    return dict(controller=controller, tuner=tuner, cost=cost, best_cost=j, percent=percent)
+
+
 def test_claims_verdicts_from_results():
+    # GA beats Nelder-Mead in 5 of 6 pairs; ISTE is least for every (controller, tuner)
+    single = []
+    for c, scale in (("pd", 2.0), ("pid", 1.0)):
+        for k, base in (("iate", 1e-2), ("ise", 4e-3), ("iste", 1e-4)):
+            single += [_tuning(c, "nelder_mead", k, base * scale), _tuning(c, "pso", k, 0.9 * base * scale),
+                       _tuning(c, "ga", k, (1.1 if (c, k) == ("pd", "iate") else 0.5) * base * scale)]
+    entry = lambda mse, tv, iqr, tail: dict(status=0, mse=[mse] * 3, tv=[tv] * 3, norm2=[1.0] * 3,  # noqa: E731
+                                            tau_iqr=[iqr] * 3, tail_rms=[tail] * 3, thesis={})
     results = {
-        "study.single_pd_pid": {"orderings": [
-            {"claim": "single link PD / ga: J(ISTE) < J(ISE) < J(IATE)", "holds": True, "detail": {}},
-            {"claim": "single link PID / ga: J(ISTE) < J(ISE) < J(IATE)", "holds": False, "detail": {}},
-            {"claim": "single link ga ISTE: PID <= PD", "holds": True, "detail": {}}]},
+        "study.single_pd_pid": {"rows": single},
         "compare.4.8": {"comparison": {"controllers": {
-            "bsmc": {"mse": [1e-6] * 3, "tv": [10.0] * 3, "norm2": [5.0] * 3, "thesis": {}},
-            "nnbsmc": {"mse": [2e-6] * 3, "tv": [20.0] * 3, "norm2": [4.0] * 3, "thesis": {}},
-            "nnaobsmc": {"mse": [1e-5] * 3, "tv": [20.0] * 3, "norm2": [4.0] * 3,
-                         "thesis": {"mse": {"table": "4.8.2", "values": [1e-18] * 3}}}}}},
+            "bsmc": entry(1e-6, 10.0, 3.0, 1e-4), "nnbsmc": entry(2e-6, 20.0, 2.0, 1e-4),
+            "nnaobsmc": entry(1e-5, 10.0, 1.0, 5e-3)}}},
     }
-    found = {c["claim"]: c for c in claims.claims(results)}
-    assert found["ISTE gives the smallest J, then ISE, then IATE"]["verdict"] == "partly holds"
-    assert found["PID reaches a J <= PD's"]["verdict"] == "holds"
-    nn = [c for k, c in found.items() if k.startswith("the NN variants reduce chattering (TV)")][0]
-    assert nn["verdict"] == "does not hold" and "TV x2" in nn["evidence"]
-    obs = [c for k, c in found.items() if k.startswith("the observer-based")][0]
-    assert obs["verdict"] == "does not hold"  # x5 the full-state MSE
-    mags = [c for k, c in found.items() if k.startswith("the MSE magnitudes")][0]
-    assert mags["verdict"] == "does not hold"
+    found = {c["id"]: c for c in claims.claims(results, "quick")}
+    assert found["ga_over_fminsearch"]["verdict"] == "partly holds"
+    assert "5 of 6 pairs" in found["ga_over_fminsearch"]["evidence"]
+    assert "Wilcoxon p = " in found["ga_over_fminsearch"]["evidence"]
+    assert found["iste_minimum_ch2"]["verdict"] == "holds" and found["pid_over_pd"]["verdict"] == "holds"
+    # NNAO: worse MSE, better TV on every link -> half of the comparisons
+    assert found["observer_superior"]["verdict"] == "partly holds"
+    assert found["less_variation"]["verdict"] == "holds"
+    assert found["tracking_converges"]["verdict"] == "partly holds"  # 2 of 3 laws below 1e-3
+    assert found["anfis_over_nn"]["verdict"] == "not run" and found["absmc_robust"]["verdict"] == "not testable"
+    assert all(c["preview"] for c in found.values() if c["verdict"] in claims.VERDICTS[:3])
+    # the same claims on the thesis's own tables: ISTE is not least in Table 2.7.1
+    assert found["iste_minimum_ch2"]["printed_verdict"] == "partly holds"
+    assert found["bsmc_over_pid"]["printed_verdict"] == "holds"
     text = claims.format_claims(list(found.values()), "cmd")
-    assert "| 1 |" in text and "**partly holds**" in text
+    assert "| 1 |" in text and "*(preview)*" in text and "Not run here" in text
+    binding = claims.claims_json(list(found.values()))
+    assert {"quote", "section", "rule", "test", "seeds", "verdict", "evidence"} <= set(binding[0])
+    assert all(c["verdict"] in claims.VERDICTS for c in binding)
+
+
+def test_every_quote_is_a_thesis_sentence_with_a_rule():
+    from jaxctrl.thesis import claim_catalogue, claim_judges, printed_claims
+
+    ids = [c.id for c in claim_catalogue.CLAIMS + claim_catalogue.EXTRAS]
+    assert len(ids) == len(set(ids)) and len(claim_catalogue.CLAIMS) >= 20
+    for c in claim_catalogue.CLAIMS:
+        assert c.quote.endswith((".", "by")) and c.section and c.rule and c.measures
+        assert callable(getattr(claim_judges, c.judge))
+        assert not c.printed or callable(getattr(printed_claims, c.printed))
 
 
 def test_update_reproduction_replaces_only_the_claims_block(tmp_path):
@@ -125,7 +151,7 @@ def test_quick_reproduction_of_everything(tmp_path):
     text = (tmp_path / "report.md").read_text()
     for table_id in tables():
         assert table_id in text, table_id
-    assert len(report["claims"]) >= 12
-    assert all(c["verdict"] in ("holds", "partly holds", "does not hold", "not testable")
-               for c in report["claims"])
+    assert len(report["claims"]) >= 20
+    assert all(c["verdict"] in claims.VERDICTS for c in report["claims"])
+    assert json.loads((tmp_path / "claims.json").read_text())
     assert len(list((tmp_path / "figures").glob("*.png"))) >= 15

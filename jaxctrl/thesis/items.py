@@ -230,6 +230,7 @@ def _overlay_item(item_id, chapter, groups, seconds, title):
                 e = np.asarray(traj.error)
                 rows.append(dict(figure=label, scenario=scenario, member=name, status=int(traj.status),
                                  iste=float(np.sum(metrics.iste(traj.ts, traj.error))),
+                                 tv=float(np.sum(metrics.total_variation(traj.ts, traj.tau))),
                                  tail_rms=float(np.sqrt(np.mean(e[int(0.8 * len(e)):] ** 2)))))
             _save_traces(out, f"{item_id}_{k}", traces)
             paths.append(_fig(out, f"{item_id}_{k}"))

@@ -5,7 +5,7 @@ Selection: "all", "chapter2" ... "chapter5", or table numbers ("4.8.3"); each pi
 (`ITEMS`) that cover it. Each finished item is written to DIR/items/<id>.json at once, so an
 interrupted run resumes with the finished items kept (a file from another mode or jaxctrl
 version is run again). Writes DIR/report.md (tables, figures, claims), DIR/report.json,
-DIR/claims.md and DIR/figures/*.png.
+DIR/claims.md, DIR/claims.json and DIR/figures/*.png.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from . import experiments, observer_item, other_readings, printed_bounds
-from .claims import claims, format_claims
+from .claims import claims, claims_json, format_claims
 from .figures import EXTRA
 from .items import FULL, QUICK, _compare_item, _convergence_item, _overlay_item, _study_item, jsonable
 from .tables import tables as thesis_tables
@@ -160,7 +160,7 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
         _atomic_write(path, json.dumps(dict(signature=_signature(item, mode), result=result,
                                             seconds=timings[item.id]), default=float))
     bar.close()
-    found = claims(results)
+    found = claims(results, mode.name)
     report = dict(command=command, mode=mode.name, mode_description=mode.describe(),
                   selection=list(selection), items=[i.id for i in items], resumed=resumed,
                   seconds=timings, total_seconds=sum(timings.values()),
@@ -170,6 +170,7 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
     _atomic_write(out / "report.json", json.dumps(report, indent=1, default=float))
     claims_md = format_claims(found, command)
     _atomic_write(out / "claims.md", claims_md + "\n")
+    _atomic_write(out / "claims.json", json.dumps(claims_json(found), indent=1, ensure_ascii=False))
     _atomic_write(out / "report.md", format_report(items, results, report, mode, claims_md))
     return report
 
