@@ -59,3 +59,20 @@ def test_the_repeats_command_writes_medians_and_paired_tests(tmp_path, monkeypat
     test = data["nelder_mead"]["wilcoxon_against_pso"]
     assert "p" in test and 0.0 <= test["p"] <= 1.0
     assert "median best" in capsys.readouterr().out
+
+
+def test_objectives_of_one_structure_share_a_compiled_loop():
+    from jaxctrl import scenarios
+
+    runs = {}
+    for share in (False, True):
+        for level in (3.0, 6.0):
+            scn = scenarios.make("two_link_ch3", t1=1.2, disturbance_percent=level)  # step at 1 s
+            obj = tune.objective(scn, "smc", "lam,K_w,phi")
+            runs[share, level] = tune.run(tune.PSO(n_particles=4), obj, jax.random.key(1), 2,
+                                          progress=False, step_check=False, share_compiled=share)
+    for level in (3.0, 6.0):  # the same program: the same tuning
+        assert runs[True, level].best_cost == pytest.approx(runs[False, level].best_cost, rel=1e-12)
+    assert runs[True, 6.0].compile_s == 0.0  # the second level reused the first's loop
+    assert runs[False, 6.0].compile_s > 0.0  # folded constants: one compilation per level
+    assert runs[True, 3.0].best_cost != runs[True, 6.0].best_cost  # the values did change

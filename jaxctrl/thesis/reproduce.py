@@ -125,6 +125,27 @@ def _signature(item, mode):
     return dict(item=item.id, mode=mode.name, jaxctrl_version=__version__)
 
 
+_COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
+                   "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                   "/jax/core/compile/backend_compile_duration")
+_compile_seconds = [0.0]  # tracing, lowering and XLA compilation since the listener started
+_listening = []
+
+
+def _compile_clock() -> float:
+    """Seconds JAX has spent compiling so far in this process (`jax.monitoring` events)."""
+    if not _listening:
+        import jax.monitoring
+
+        def listen(name, seconds, **kwargs):
+            if name in _COMPILE_EVENTS:
+                _compile_seconds[0] += seconds
+
+        jax.monitoring.register_event_duration_secs_listener(listen)
+        _listening.append(listen)
+    return _compile_seconds[0]
+
+
 def _atomic_write(path: Path, text: str):
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-")
     with os.fdopen(fd, "w") as fh:
@@ -140,7 +161,7 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
     mode = (QUICK if quick else FULL) if mode is None else mode
     out = Path(out)
     (out / "items").mkdir(parents=True, exist_ok=True)
-    results, timings, resumed = {}, {}, []
+    results, timings, compile_times, resumed = {}, {}, {}, []
     from tqdm import tqdm
 
     bar = tqdm(items, desc="reproduce", unit="item", disable=not progress, file=sys.stderr)
@@ -151,19 +172,25 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
             saved = json.loads(path.read_text())
             if saved.get("signature") == _signature(item, mode):
                 results[item.id], timings[item.id] = saved["result"], saved["seconds"]
+                compile_times[item.id] = saved.get("compile_seconds")
                 resumed.append(item.id)
                 continue
-        start = time.perf_counter()
+        start, compiling = time.perf_counter(), _compile_clock()
         result = jsonable(item.run(mode, out))
         timings[item.id] = time.perf_counter() - start
+        compile_times[item.id] = _compile_clock() - compiling
         results[item.id] = result
         _atomic_write(path, json.dumps(dict(signature=_signature(item, mode), result=result,
-                                            seconds=timings[item.id]), default=float))
+                                            seconds=timings[item.id],
+                                            compile_seconds=compile_times[item.id]), default=float))
     bar.close()
     found = claims(results, mode.name)
     report = dict(command=command, mode=mode.name, mode_description=mode.describe(),
                   selection=list(selection), items=[i.id for i in items], resumed=resumed,
                   seconds=timings, total_seconds=sum(timings.values()),
+                  compile_seconds=compile_times,
+                  run_seconds={k: None if compile_times.get(k) is None else v - compile_times[k]
+                               for k, v in timings.items()},
                   machine=dict(python=platform.python_version(), platform=platform.platform(),
                                cpus=os.cpu_count()),
                   results=results, claims=found)
@@ -195,6 +222,8 @@ def format_report(items, results, report, mode, claims_md) -> str:
         for item in chosen:
             tids = ", ".join(dict.fromkeys(item.tables + item.input_tables))
             lines += [f"### {item.title}" + (f" (Tables {tids})" if tids else ""), "",
-                      f"item `{item.id}`, {report['seconds'][item.id]:.0f} s", "",
+                      f"item `{item.id}`, {report['seconds'][item.id]:.0f} s"
+                      + (f" ({report['compile_seconds'][item.id]:.0f} s compiling)"
+                         if report["compile_seconds"].get(item.id) is not None else ""), "",
                       item.format(results[item.id], mode), ""]
     return "\n".join(lines) + "\n"

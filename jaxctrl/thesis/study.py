@@ -68,7 +68,9 @@ def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent
     obj = _objective(scn, controller, params, cost=cost, bounds={p: bounds_table[p] for p in params},
                      **options)
     tuner, n_iters = _tuner(tuner_name, budget)
-    res = _run(tuner, obj, jax.random.key(seed), n_iters, progress=False, step_check=False)
+    # share_compiled: every level and criterion of a table reuses one compiled loop
+    res = _run(tuner, obj, jax.random.key(seed), n_iters, progress=False, step_check=False,
+               share_compiled=True)
     return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
                 percent=percent, best_cost=res.best_cost, best_params=res.best_params,
                 n_evals=res.n_evals, wall_s=res.wall_s, compile_s=res.compile_s,

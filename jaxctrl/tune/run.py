@@ -135,36 +135,53 @@ _COMPILED = BoundedCache(16)  # signature -> (compiled loop, its progress channe
 
 
 
-def _compiled_chunk(objective, args, length, n_devices, report, replicated=None):
+def _structure_key(tree):
+    """A hashable key of a pytree's structure, static parts and array shapes (not values)."""
+    dynamic, static = eqx.partition(tree, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    return (treedef, tuple((x.shape, str(x.dtype)) for x in leaves),
+            tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))
+
+
+def _compiled_chunk(objective, args, length, n_devices, report, replicated=None, shared=False):
     """The compiled chunk for this objective and these argument shapes, its progress channel
     (None without `report`), and the seconds spent compiling it.
 
-    The objective is closed over, so its arrays (plant parameters, reference, untuned gains)
-    are compile-time constants that XLA folds into the step (faster per particle-step than
-    passing them as arguments; benchmarks/README.md). A compiled loop is
-    therefore specific to one objective's values; the persistent compilation cache still
-    serves a repeated command, whose values are the same.
+    By default the objective is closed over, so its arrays (plant parameters, reference,
+    untuned gains, disturbance) are compile-time constants that XLA folds into the step
+    (faster per particle-step than passing them as arguments; benchmarks/README.md): a
+    compiled loop is specific to one objective's values, and the persistent compilation cache
+    serves a repeated command, whose values are the same. `shared=True` passes the objective's
+    arrays as arguments instead: one compiled loop serves every objective of the same
+    structure (another disturbance level, other plant parameters or untuned gains).
     """
     dynamic, static = eqx.partition(args, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
-                 tuple(jax.tree_util.tree_leaves(static)),
-                 jax.tree_util.tree_structure(static), _value_key(objective), length,
-                 n_devices, report, replicated)
+                 tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static),
+                 ("shared", _structure_key(objective)) if shared else _value_key(objective),
+                 length, n_devices, report, replicated)
+    obj_arrays, obj_static = eqx.partition(objective, eqx.is_array)
     cached = _COMPILED.get(signature)
-    if cached is not None:
-        return (*cached, 0.0)
-    channel = _ProgressChannel() if report else None
+    if cached is None:
+        channel = _ProgressChannel() if report else None
 
-    def chunk(tuner, box, state, key, start, n_iters):
-        return _chunk(tuner, objective, box, state, key, start, n_iters, length, n_devices, channel,
-                      replicated)
+        def chunk(tuner, box, state, key, start, n_iters, arrays=None):
+            obj = objective if arrays is None else eqx.combine(arrays, obj_static)
+            return _chunk(tuner, obj, box, state, key, start, n_iters, length, n_devices,
+                          channel, replicated)
 
-    t0 = time.perf_counter()
-    compiled = filter_compile(chunk, args, compiler_options(getattr(objective, "dtype", None),
-                                                            fast_paths_of(objective)))
-    _COMPILED.put(signature, (compiled, channel))
-    return compiled, channel, time.perf_counter() - t0
+        t0 = time.perf_counter()
+        compiled = filter_compile(chunk, args + ((obj_arrays,) if shared else ()),
+                                  compiler_options(getattr(objective, "dtype", None),
+                                                   fast_paths_of(objective)))
+        _COMPILED.put(signature, (compiled, channel))
+        spent = time.perf_counter() - t0
+    else:
+        (compiled, channel), spent = cached, 0.0
+    if shared:  # this objective's values, bound to the shared loop
+        return (lambda *a: compiled(*a, obj_arrays)), channel, spent
+    return compiled, channel, spent
 
 
 @filter_jit
@@ -208,7 +225,8 @@ def _progress_sink(progress, n_iters, label):
 def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         checkpoint: Optional[str] = None, checkpoint_every: Optional[int] = None, resume: bool = False,
         devices: Optional[int] = None, progress=None,
-        progress_every: Optional[int] = None, step_check: bool = True) -> TuneResult:
+        progress_every: Optional[int] = None, step_check: bool = True,
+        share_compiled: bool = False) -> TuneResult:
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
     checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
@@ -225,6 +243,10 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         callbacks are not).
     step_check: re-run the best point at dt, dt/2 and dt/10 (`tune.step_check`) into
         `result.step_check` (an `Objective` only; three more rollouts, each compiled once).
+    share_compiled: pass the objective's arrays (scenario, plant, untuned gains) to the compiled
+        loop as arguments, so that objectives differing only in those values (disturbance
+        levels, plants, horizons of equal step count) share one compilation; by default they
+        are constants folded into the loop (each step faster, one compilation per objective).
     """
     if not isinstance(tuner, AbstractTuner):
         raise ValueError(f"tune.run: parameter 'tuner' must be a jaxctrl tuner, got {type(tuner).__name__}")
@@ -288,7 +310,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     channel = None
     if next_iter < n_iters:  # a finished checkpoint needs no compiled loop
         compiled, channel, spent = _compiled_chunk(objective, args, length, n_devices, report,
-                                                   replicated)
+                                                   replicated, shared=bool(share_compiled))
         compile_s += spent
     if channel is not None:
         channel.sink = sink
