@@ -26,15 +26,17 @@ class Claim:
     kind: str = "thesis"  # "thesis", or "jaxctrl extra"
 
 
-_PAIRED = (f"Wilcoxon signed-rank (two-sided, alpha = {ALPHA}) on the paired log J over every "
-           "tuning and seed")
-_DIRECTION = ("holds when the claimed side is better in every pair and, with 6 or more pairs, "
-              f"the test rejects at {ALPHA}; partly holds when it is better in at least half; "
-              "does not hold otherwise")
+PAIRED_RULE = ("the paired rule: holds when the claimed side's J is at or below the other's "
+               "(ties within 0.1 %) in every pair and, with 6 or more pairs, the Wilcoxon test "
+               f"rejects at {ALPHA}; partly holds when it is in at least half; does not hold "
+               "otherwise")
+COUNT_RULE = "the count rule: holds when every case holds, partly holds when at least half do"
+_PAIRED = "Wilcoxon signed-rank, two-sided, on the paired log J"
+_DIRECTION = "the paired rule"
 
 _SLIDING = ("the measured sliding time, from |s| <= phi until |e| settles, on otdirm_ch5 "
             "without disturbance (reaching_times), beside (5.18) / (5.77) / (5.135) as printed: ")
-_WITHIN = "within a factor 1.5 of the printed time on every link; partly holds on at least half"
+_WITHIN = "within a factor 1.5 of the printed time on every link"
 PRINTED_TIMES = {"tsmc": (0.0621, 0.0642, 0.0639), "btsmc": (0.0422, 0.0405, 0.0438),
                  "ibtsmc": (0.0327, 0.031, 0.0343)}
 
@@ -50,7 +52,7 @@ CLAIMS = (
           "minimum objective function value in comparison with IATE and ISE.", "§2.8",
           "J of the ISTE tuning against the ISE and IATE tunings of the same controller and "
           "tuner (study.single_pd_pid)", "J(ISTE) < J(ISE) and J(ISTE) < J(IATE) in every "
-          "(controller, tuner); partly holds in at least half", "count",
+          "(controller, tuner)", "count",
           "iste_minimum_ch2", "iste_minimum_ch2"),
     Claim("pso_pid_minimum",
           "PSO based PID tuning parameters gives minimum tracking error and good disturbance "
@@ -72,14 +74,14 @@ CLAIMS = (
           "From this figure, it is inferred that with the increase in the disturbance levels, "
           "the disturbance rejection capacity is decreasing.", "§2.3 (Figs 2.3-2.8)",
           "J of the PID tunings (GA, ISTE) over 0-50 % (study.single_levels)",
-          "J rises with the level in every step; partly holds in at least half",
+          "J rises with the level in every step",
           "count", "pid_rejection_decreases", "pid_rejection_decreases"),
     Claim("bsmc_rejection_improves",
           "Figure 2.12 shows the error response plot for various disturbance conditions and it "
           "is inferred that the disturbance rejection capacity has improved with increase in "
           "disturbance levels.", "§2.7 (Fig 2.12)",
           "J of the BSMC tunings over 0-50 % (study.bsmc_levels)",
-          "J does not rise with the level in any step; partly holds in at least half", "count",
+          "J does not rise with the level in any step", "count",
           "bsmc_rejection_improves", "bsmc_rejection_improves"),
     Claim("absmc_robust",
           "ANFIS adaptive BSMC controller is robust while considering the uncertainties in the "
@@ -91,13 +93,12 @@ CLAIMS = (
           "From Table 2.6.1, it is observed that the ‘gauss2mf’ membership function provides "
           "minimum training error for all three cases.", "§2.6",
           "ANFIS training RMSE per membership function (study.scheduling)",
-          "gauss2mf has the least RMSE for every gain of every data set; partly holds in at "
-          "least half", "count", "gauss2mf_least_error", "gauss2mf_least_error"),
+          "gauss2mf has the least RMSE for every gain of every data set", "count", "gauss2mf_least_error", "gauss2mf_least_error"),
     Claim("iste_minimum_ch3",
           "Simulation results show that the ISTE control strategy provides minimum objective "
           "function value compared to ISE and IATE.", "§3.6",
           "J of the 2-DOF PID tunings (PSO) per criterion (study.two_link_pid)",
-          "J(ISTE) < J(ISE) and J(ISTE) < J(IATE) at every level; partly holds in at least half",
+          "J(ISTE) < J(ISE) and J(ISTE) < J(IATE) at every level",
           "count", "iste_minimum_ch3", "iste_minimum_ch3"),
     Claim("smcb_least_error",
           "From these figures, it is clear that the tracking error is minimum for SMCB "
@@ -120,8 +121,7 @@ CLAIMS = (
           "offers a superior tracking performance and smoother control input compared to other "
           "existing methods.", "§4.13, §6.1",
           "MSE and TV per link of each NNAO law against its full-state NN law (compare.*)",
-          "MSE(NNAO) < MSE(NN) and TV(NNAO) < TV(NN) on every link of every comparison; "
-          "partly holds in at least half", "count", "observer_superior", "observer_superior"),
+          "MSE(NNAO) < MSE(NN) and TV(NNAO) < TV(NN) on every link of every comparison", "count", "observer_superior", "observer_superior"),
     Claim("below_crlsmc",
           "From Table 4.8.3 and 4.8.4, it clear that the values of TV and 2-Norm of input for "
           "proposed methods are very small as compared to existing method CRLSMC in (Tran et "
@@ -132,13 +132,13 @@ CLAIMS = (
           "The box plots of control torques show that the observer-based control scheme has "
           "less variation in control input compared to other methods.", "§4.13",
           "the interquartile range of the torque per link, NNAO against NN (compare.*)",
-          "IQR(NNAO) < IQR(NN) on every link; partly holds in at least half", "count",
+          "IQR(NNAO) < IQR(NN) on every link", "count",
           "less_variation"),
     Claim("tracking_converges",
           "The derivation of the control law guarantees the convergence of the tracking "
           "error.", "§4.13, §6.1",
           "the tail RMS error (last 20 %) of every Ch 4-5 law at its defaults (compare.*)",
-          "tail RMS < 1e-3 rad on every link; partly holds in at least half", "count",
+          "tail RMS < 1e-3 rad on every link", "count",
           "tracking_converges"),
     Claim("observer_converges",
           "From (4.92) and (4.93), it is clear that $\\tilde{p} \\rightarrow 0$, $\\hat{s} "
