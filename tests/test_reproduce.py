@@ -89,6 +89,11 @@ def test_claims_verdicts_from_results():
     assert found["tracking_converges"]["verdict"] == "partly holds"  # 2 of 3 laws below 1e-3
     assert found["anfis_over_nn"]["verdict"] == "not run" and found["absmc_robust"]["verdict"] == "not testable"
     assert all(c["preview"] for c in found.values() if c["verdict"] in claims.VERDICTS[:3])
+    # over seeds, the pairs are tuning x seed
+    seeded = [dict(r, best_costs=[r["best_cost"], r["best_cost"] * 1.01]) for r in single]
+    over_seeds = {c["id"]: c for c in claims.claims({"study.single_pd_pid": {"rows": seeded}})}
+    assert "10 of 12 pairs" in over_seeds["ga_over_fminsearch"]["evidence"]
+    assert over_seeds["ga_over_fminsearch"]["seeds"] == 2
     # the same claims on the thesis's own tables: ISTE is not least in Table 2.7.1
     assert found["iste_minimum_ch2"]["printed_verdict"] == "partly holds"
     assert found["bsmc_over_pid"]["printed_verdict"] == "holds"

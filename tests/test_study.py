@@ -33,6 +33,18 @@ def test_study_validates_its_arguments():
         study.run_study(tables=("chapter9",))
     with pytest.raises(ValueError, match="budget"):
         study.run_study(budget=3)
+    with pytest.raises(ValueError, match="'seeds'"):
+        study.run_study(seeds=0)
+
+
+def test_a_tuning_over_seeds_reports_every_seed_and_the_median():
+    one = study._tune("three_link_ch3", "pid", "iste", "pso", 15, 0.3, 0)
+    three = study._tune("three_link_ch3", "pid", "iste", "pso", 15, 0.3, (0, 1, 2))
+    assert three["seeds"] == [0, 1, 2] and len(three["best_costs"]) == 3
+    assert three["best_cost"] == sorted(three["best_costs"])[1]  # the median seed
+    # seed 0 of the batch is the single run of seed 0 (both from seed 0's random start)
+    assert three["best_costs"][0] == pytest.approx(one["best_cost"], rel=1e-9)
+    assert len(set(three["best_costs"])) == 3
 
 
 @pytest.mark.slow

@@ -76,3 +76,24 @@ def test_objectives_of_one_structure_share_a_compiled_loop():
     assert runs[True, 6.0].compile_s == 0.0  # the second level reused the first's loop
     assert runs[False, 6.0].compile_s > 0.0  # folded constants: one compilation per level
     assert runs[True, 3.0].best_cost != runs[True, 6.0].best_cost  # the values did change
+
+
+def test_random_starts_leave_the_defaults_and_repeat_like_separate_runs():
+    from jaxctrl import scenarios
+
+    scn = scenarios.make("two_link_ch3", t1=0.5)
+    obj = tune.objective(scn, "smc", "lam,K_w,phi")
+    keys = jax.random.split(jax.random.key(4), 2)
+    nm = tune.NelderMead()
+    rep = tune.run_repeats(nm, obj, keys, 3, start="random")
+    for i in range(2):
+        alone = tune.run(nm, obj, keys[i], 3, progress=False, step_check=False, start="random")
+        assert alone.best_cost == pytest.approx(rep.best_costs[i], rel=1e-9, nan_ok=True)
+    box = tune._base.Box(lo=obj.search_lo, hi=obj.search_hi, z0=obj.z0)
+    starts = [np.asarray(box.started("random", k).z0) for k in keys]
+    assert not np.allclose(starts[0], starts[1]) and not np.allclose(starts[0], np.asarray(obj.z0))
+    assert all(np.all(s >= np.asarray(obj.search_lo)) and np.all(s <= np.asarray(obj.search_hi))
+               for s in starts)
+    assert np.asarray(box.started("defaults", keys[0]).z0) == pytest.approx(np.asarray(obj.z0))
+    with pytest.raises(ValueError, match="parameter 'start'"):
+        tune.run(nm, obj, keys[0], 1, progress=False, step_check=False, start="best")

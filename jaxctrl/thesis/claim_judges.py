@@ -16,7 +16,7 @@ import numpy as np
 from .claim_catalogue import ALPHA
 
 TIE = 1e-3
-SEEDS = 1  # the study items tune with one seed (seed 0); the rollouts are deterministic
+SEEDS = 1  # deterministic rollouts (the comparisons at default gains), or one seed
 
 
 def _g(x):
@@ -67,8 +67,35 @@ def _by(rows, **match):
 
 
 def _j(rows, **match):
+    """The median seed's J of the matching tuning (None if absent)."""
     found = _by(rows, **match)
     return found[0]["best_cost"] if found else None
+
+
+def _per_seed(rows, **match):
+    """Every seed's J of the matching tuning ([] if absent)."""
+    found = _by(rows, **match)
+    return list(found[0].get("best_costs", [found[0]["best_cost"]])) if found else []
+
+
+def _seeds(rows):
+    return max((len(r.get("best_costs", [0])) for r in rows), default=1)
+
+
+def paired_tunings(rows, better, worse, labels, item):
+    """The paired rule over tunings and seeds: better[i], worse[i] match one tuning each,
+    paired seed by seed."""
+    b_all, w_all, l_all = [], [], []
+    for b, w, label in zip(better, worse, labels):
+        bs, ws = _per_seed(rows, **b), _per_seed(rows, **w)
+        for k, (x, y) in enumerate(zip(bs, ws)):
+            b_all.append(x)
+            w_all.append(y)
+            l_all.append(label if len(bs) == 1 else f"{label} seed {k}")
+    out = paired(b_all, w_all, l_all, item)
+    if out is not None:
+        out["seeds"] = _seeds(rows)
+    return out
 
 
 def ga_over_fminsearch(results):
@@ -76,9 +103,9 @@ def ga_over_fminsearch(results):
     if not rows:
         return None
     keys = [(c, k) for c in ("pd", "pid") for k in ("iate", "ise", "iste")]
-    return paired([_j(rows, controller=c, cost=k, tuner="ga") for c, k in keys],
-                  [_j(rows, controller=c, cost=k, tuner="nelder_mead") for c, k in keys],
-                  [f"{c} {k}" for c, k in keys], "study.single_pd_pid")
+    return paired_tunings(rows, [dict(controller=c, cost=k, tuner="ga") for c, k in keys],
+                          [dict(controller=c, cost=k, tuner="nelder_mead") for c, k in keys],
+                          [f"{c} {k}" for c, k in keys], "study.single_pd_pid")
 
 
 def pso_pid_minimum(results):
@@ -86,9 +113,9 @@ def pso_pid_minimum(results):
     if not rows:
         return None
     keys = [(k, t) for k in ("iate", "ise", "iste") for t in ("ga", "nelder_mead")]
-    return paired([_j(rows, controller="pid", cost=k, tuner="pso") for k, _ in keys],
-                  [_j(rows, controller="pid", cost=k, tuner=t) for k, t in keys],
-                  [f"{k} vs {t}" for k, t in keys], "study.single_pd_pid")
+    return paired_tunings(rows, [dict(controller="pid", cost=k, tuner="pso") for k, _ in keys],
+                          [dict(controller="pid", cost=k, tuner=t) for k, t in keys],
+                          [f"{k} vs {t}" for k, t in keys], "study.single_pd_pid")
 
 
 def pid_over_pd(results):
@@ -96,9 +123,9 @@ def pid_over_pd(results):
     if not rows:
         return None
     keys = [(t, k) for t in ("nelder_mead", "ga", "pso") for k in ("iate", "ise", "iste")]
-    return paired([_j(rows, controller="pid", cost=k, tuner=t) for t, k in keys],
-                  [_j(rows, controller="pd", cost=k, tuner=t) for t, k in keys],
-                  [f"{t} {k}" for t, k in keys], "study.single_pd_pid")
+    return paired_tunings(rows, [dict(controller="pid", cost=k, tuner=t) for t, k in keys],
+                          [dict(controller="pd", cost=k, tuner=t) for t, k in keys],
+                          [f"{t} {k}" for t, k in keys], "study.single_pd_pid")
 
 
 def _iste_minimum(rows, groups, item):
@@ -109,8 +136,8 @@ def _iste_minimum(rows, groups, item):
             continue
         flags.append(j["iste"] < j["ise"] and j["iste"] < j["iate"])
         parts.append(f"{label}: ISTE {_g(j['iste'])}, ISE {_g(j['ise'])}, IATE {_g(j['iate'])}")
-    return _row(count_verdict(flags), f"{sum(flags)} of {len(flags)}; " + "; ".join(parts[:4]),
-                item) if flags else None
+    return _row(count_verdict(flags), f"{sum(flags)} of {len(flags)} (median seeds); "
+                + "; ".join(parts[:4]), item, _seeds(rows)) if flags else None
 
 
 def iste_minimum_ch2(results):
@@ -135,30 +162,33 @@ def bsmc_over_pid(results):
     pid, bsmc = _rows(results, "study.single_levels"), _rows(results, "study.bsmc_levels")
     if not (pid and bsmc):
         return None
-    pid_j = dict(_levels(pid, controller="pid", tuner="pso", cost="iste"))
-    bsmc_j = dict(_levels(bsmc, controller="bsmc"))
-    levels = sorted(set(pid_j) & set(bsmc_j))
-    return paired([bsmc_j[p] for p in levels], [pid_j[p] for p in levels],
-                  [f"{_g(p)} %" for p in levels], "study.single_levels, study.bsmc_levels")
+    levels = sorted({r["percent"] for r in bsmc} & {r["percent"] for r in
+                                                     _by(pid, controller="pid", tuner="pso", cost="iste")},
+                    key=lambda p: 10.0 if p is None else p)
+    return paired_tunings(pid + bsmc, [dict(controller="bsmc", percent=p) for p in levels],
+                          [dict(controller="pid", tuner="pso", cost="iste", percent=p) for p in levels],
+                          [f"{_g(10.0 if p is None else p)} %" for p in levels],
+                          "study.single_levels, study.bsmc_levels")
 
 
-def _trend(js, rising, item, label):
+def _trend(js, rising, item, label, seeds=SEEDS):
     if len(js) < 2:
         return None
     steps = [(b > a * (1 + TIE)) if rising else (b <= a * (1 + TIE)) for a, b in zip(js, js[1:])]
-    return _row(count_verdict(steps), f"{label}: " + " -> ".join(_g(j) for j in js), item)
+    return _row(count_verdict(steps), f"{label} (median seeds): " + " -> ".join(_g(j) for j in js),
+                item, seeds)
 
 
 def pid_rejection_decreases(results):
     rows = _rows(results, "study.single_levels")
     return _trend([j for _, j in _levels(rows, controller="pid", tuner="ga", cost="iste")], True,
-                  "study.single_levels", "PID (GA, ISTE) J at 0..50 %") if rows else None
+                  "study.single_levels", "PID (GA, ISTE) J at 0..50 %", _seeds(rows)) if rows else None
 
 
 def bsmc_rejection_improves(results):
     rows = _rows(results, "study.bsmc_levels")
     return _trend([j for _, j in _levels(rows, controller="bsmc")], False, "study.bsmc_levels",
-                  "BSMC J at 0..50 %") if rows else None
+                  "BSMC J at 0..50 %", _seeds(rows)) if rows else None
 
 
 def gauss2mf_least_error(results):

@@ -37,9 +37,11 @@ class Mode:
     printed_t1: float  # the printed observer-based laws
     reaching_t1: float
     lab_t1: float
+    seeds: int = 1  # the tunings' seeds, each from a random point of the box
 
     def describe(self) -> str:
-        return (f"{self.name}: tunings {self.study_budget} evaluations over {self.study_t1:g} s; "
+        return (f"{self.name}: tunings {self.study_budget} evaluations over {self.study_t1:g} s, "
+                f"{self.seeds} seed{'s' if self.seeds > 1 else ''} from random starts; "
                 f"scheduling data sets {self.schedule_budget} evaluations per level over "
                 f"{self.schedule_t1:g} s; Ch 4-5 comparisons 0..{self.compare_t1:g} s sampled at "
                 f"{self.compare_dt:g} s (RK4 at {self.compare_dt / self.compare_substeps:g} s); "
@@ -51,18 +53,20 @@ class Mode:
 QUICK = Mode("quick", study_budget=30, study_t1=2.0, schedule_budget=15, schedule_t1=1.5,
              compare_t1=3.0, compare_dt=1e-4, compare_substeps=1, figure_t1=5.0, tuner_budget=120,
              chatter_t1=1.0, chatter_particles=6, chatter_iters=3, chatter_weights=(0.1, 1.0),
-             printed_t1=0.5, reaching_t1=3.0, lab_t1=5.0)
+             printed_t1=0.5, reaching_t1=3.0, lab_t1=5.0, seeds=2)
 FULL = Mode("full", study_budget=1500, study_t1=5.0, schedule_budget=1500, schedule_t1=5.0,
             compare_t1=30.0, compare_dt=1e-4, compare_substeps=5, figure_t1=10.0, tuner_budget=1500,
             chatter_t1=3.0, chatter_particles=16, chatter_iters=12,
-            chatter_weights=(0.01, 0.1, 1.0), printed_t1=10.0, reaching_t1=5.0, lab_t1=30.0)
+            chatter_weights=(0.01, 0.1, 1.0), printed_t1=10.0, reaching_t1=5.0, lab_t1=30.0,
+            seeds=5)
 
 
 # the notebooks' size in the test suite: a few seconds of simulated time, one PSO iteration
 TINY = dataclasses.replace(QUICK, name="tiny", study_budget=15, study_t1=1.2, schedule_budget=15,
                            schedule_t1=1.2, compare_t1=0.5, figure_t1=2.0, tuner_budget=30,
                            chatter_t1=0.3, chatter_particles=4, chatter_iters=1,
-                           chatter_weights=(1.0,), printed_t1=0.2, reaching_t1=1.0, lab_t1=1.0)
+                           chatter_weights=(1.0,), printed_t1=0.2, reaching_t1=1.0, lab_t1=1.0,
+                           seeds=1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,7 +142,7 @@ def _study_item(key, chapter, title, tids, seconds):
 
         budget = mode.schedule_budget if key == "scheduling" else mode.study_budget
         t1 = mode.schedule_t1 if key == "scheduling" else mode.study_t1
-        res = study.run_study(budget, t1, (key,), seed=0)
+        res = study.run_study(budget, t1, (key,), seed=0, seeds=mode.seeds)
         result = jsonable({"rows": res[key], "orderings": res["orderings"]})
         if key == "scheduling":
             path = _fig(out, "anova_scheduling")
@@ -262,7 +266,8 @@ def _convergence_item(item_id, chapter, scenario, controller, params, bounds, se
         histories, rows = {}, []
         for name, tuner in tuners.items():
             n_iters = max(1, mode.tuner_budget // tuner.population_size(obj.dim))
-            r = tune.run(tuner, obj, jax.random.key(0), n_iters, progress=False, step_check=False)
+            r = tune.run(tuner, obj, jax.random.key(0), n_iters, progress=False, step_check=False,
+                         start="random")  # no tuner starts from the tuned defaults
             histories[name] = r.history
             rows.append(dict(tuner=name, best_cost=r.best_cost, n_evals=r.n_evals,
                              run_s=r.wall_s, compile_s=r.compile_s, best_params=r.best_params))

@@ -28,6 +28,7 @@ import math
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .. import scenarios as _scenarios
@@ -35,6 +36,7 @@ from ..tune.ga import GA
 from ..tune.nelder_mead import NelderMead
 from ..tune.objective import objective as _objective
 from ..tune.pso import PSO
+from ..tune.parallel import run_repeats
 from ..tune.run import run as _run
 from .tables import tables as _thesis_tables
 
@@ -59,6 +61,10 @@ def _tuner(name, budget):
 
 
 def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent=None, **options):
+    """One tuning of a table: over the seeds `seed` (an int or a tuple), every seed from its own
+    random point of the box (never from jaxctrl's tuned defaults); best_cost is the median
+    seed's, best_costs every seed's."""
+    seeds = (seed,) if isinstance(seed, (int, np.integer)) else tuple(seed)
     overrides = {"t1": t1}
     if percent is not None:
         overrides["disturbance_percent"] = percent
@@ -69,13 +75,23 @@ def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent
                      **options)
     tuner, n_iters = _tuner(tuner_name, budget)
     # share_compiled: every level and criterion of a table reuses one compiled loop
-    res = _run(tuner, obj, jax.random.key(seed), n_iters, progress=False, step_check=False,
-               share_compiled=True)
+    if len(seeds) == 1:
+        res = _run(tuner, obj, jax.random.key(seeds[0]), n_iters, progress=False, step_check=False,
+                   share_compiled=True, start="random")
+        costs, params_of = [res.best_cost], [res.best_params]
+        wall, compile_s, n_evals = res.wall_s, res.compile_s, res.n_evals
+    else:
+        rep = run_repeats(tuner, obj, jnp.stack([jax.random.key(k) for k in seeds]), n_iters,
+                          start="random", share_compiled=True)
+        costs = [float(c) for c in rep.best_costs]
+        params_of = [obj.named(t) for t in rep.best_thetas]
+        wall, compile_s, n_evals = rep.wall_s, rep.compile_s, rep.n_evals // len(seeds)
+    median = int(np.argsort(np.where(np.isnan(costs), np.inf, costs))[(len(seeds) - 1) // 2])
     return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
-                percent=percent, best_cost=res.best_cost, best_params=res.best_params,
-                n_evals=res.n_evals, wall_s=res.wall_s, compile_s=res.compile_s,
-                n_diverged=res.n_diverged, **({"uncertainty": options["uncertainty"]}
-                                              if "uncertainty" in options else {}))
+                percent=percent, best_cost=costs[median], best_params=params_of[median],
+                best_costs=costs, seeds=list(seeds), n_evals=n_evals, wall_s=wall,
+                compile_s=compile_s, **({"uncertainty": options["uncertainty"]}
+                                        if "uncertainty" in options else {}))
 
 
 def _thesis_j(table_id, column):
@@ -147,7 +163,7 @@ def _rows(table, budget, t1, seed):
         r.update(thesis_table="3.5.1", thesis_j=_thesis_j("3.5.1", "ISTE"))
         rows.append(r)
     elif table == "scheduling":
-        rows = _scheduling_rows(budget, t1, seed)
+        rows = _scheduling_rows(budget, t1, seed[0])  # the data sets: the first seed
     return rows
 
 
@@ -253,8 +269,10 @@ def orderings(results: dict) -> list[dict]:
     return out
 
 
-def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, progress=None) -> dict:
-    """Re-tune the thesis's tables (see module doc); returns {table: rows, "orderings": [...]}."""
+def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, progress=None,
+              seeds: int = 1) -> dict:
+    """Re-tune the thesis's tables (see module doc) with `seeds` seeds from `seed` on, each
+    from a random point of the box; returns {table: rows, "orderings": [...]}."""
     unknown = [t for t in tables if t not in TABLES]
     if unknown:
         raise ValueError(f"study: unknown table(s) {unknown}; valid tables are {list(TABLES)}")
@@ -262,10 +280,12 @@ def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, 
         raise ValueError(f"study: parameter 'budget' must be an integer >= 15 (one population), got {budget!r}")
     if not (isinstance(t1, (int, float)) and math.isfinite(t1) and t1 > 0):
         raise ValueError(f"study: parameter 't1' must be a finite number > 0, got {t1!r}")
+    if not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(f"study: parameter 'seeds' must be an integer >= 1, got {seeds!r}")
     results = {}
     start = time.perf_counter()
     for table in tables:
-        results[table] = _rows(table, budget, t1, seed)
+        results[table] = _rows(table, budget, t1, tuple(range(seed, seed + seeds)))
         if progress:
             progress(table, time.perf_counter() - start)
     results["orderings"] = orderings(results)

@@ -42,6 +42,19 @@ class Box(eqx.Module):
         u = jax.random.uniform(key, (n, self.lo.shape[0]), dtype=self.lo.dtype)
         return (self.lo[None] + u * self.width[None]).at[0].set(self.z0)
 
+    def started(self, start: str, key) -> "Box":
+        """This box with z0 = the objective's start (`start="defaults"`) or a point drawn
+        uniformly from the box by `key` (`start="random"`: a comparison of tuners that none
+        starts from the tuned defaults)."""
+        if start == "defaults":
+            return self
+        u = jax.random.uniform(jax.random.fold_in(key, START_STREAM), self.lo.shape, self.lo.dtype)
+        return Box(lo=self.lo, hi=self.hi, z0=self.lo + u * self.width)
+
+
+START_STREAM = 0x5A17  # the key stream of a random start, apart from the tuner's own
+STARTS = ("defaults", "random")
+
 
 class AbstractTuner(eqx.Module):
     """Minimiser with an explicit state: `init`, `ask`, `tell`, `best`, `population_size`."""

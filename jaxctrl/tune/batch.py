@@ -282,3 +282,11 @@ def _value_key(tree):
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     return (treedef, tuple((x.shape, str(x.dtype), np.asarray(x).tobytes()) for x in leaves),
             tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))
+
+
+def _structure_key(tree):
+    """A hashable key of a pytree's structure, static parts and array shapes (not values)."""
+    dynamic, static = eqx.partition(tree, eqx.is_array)
+    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
+    return (treedef, tuple((x.shape, str(x.dtype)) for x in leaves),
+            tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))

@@ -19,18 +19,26 @@ import jax.numpy as jnp
 import numpy as np
 from jax import lax
 
-from ._base import AbstractTuner, Box
-from .batch import _evaluate, grad_mode_of
+from .._validation import check_choice
+from ._base import STARTS, AbstractTuner, Box
+from .._cache import BoundedCache
+from .batch import _evaluate, _structure_key, grad_mode_of
+
+_COMPILED = BoundedCache(8)  # shared loops: structure -> compiled
 
 
 
 def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
-                   scalarise: Optional[Callable] = None, extra=None, devices: int = 1):
+                   scalarise: Optional[Callable] = None, extra=None, devices: int = 1,
+                   start: str = "defaults", share_compiled: bool = False):
     """Run K = len(keys) copies of `tuner` on `objective` for `n_iters` iterations.
 
     scalarise(costs (P, ...), extra_k) -> (P,): copy k's costs from the objective's values
     (default: the values themselves); `extra` (K, ...) its per-copy argument. Returns
     (states, z (n_iters, K, P, d), values (n_iters, K, P, ...), compile_s, wall_s).
+    start: as `tune.run`'s ("random": copy k starts at a point drawn from its own key).
+    share_compiled: as `tune.run`'s (the objective's arrays are arguments; objectives of one
+    structure share the compiled loop, kept in a small cache).
     """
     box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
     k = keys.shape[0]
@@ -39,20 +47,23 @@ def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
     if mode is not None and scalarise is not None:
         raise ValueError("tune: a gradient tuner needs the objective's own scalar cost")
 
-    def run(tuner, box, keys, extra):
-        # the keys as `tune.run` uses them: copy k computes what tune.run(key_k) computes
-        def start(key):
-            k_init, k_run = jax.random.split(key)
-            return tuner.init(k_init, box), k_run
+    obj_arrays, obj_static = eqx.partition(objective, eqx.is_array)
 
-        states, k_runs = jax.vmap(start)(keys)
+    def run(tuner, box, keys, extra, arrays=None):
+        objective_ = objective if arrays is None else eqx.combine(arrays, obj_static)
+        # the keys as `tune.run` uses them: copy k computes what tune.run(key_k) computes
+        def first(key):
+            k_init, k_run = jax.random.split(key)
+            return tuner.init(k_init, box.started(start, key)), k_run
+
+        states, k_runs = jax.vmap(first)(keys)
 
         def body(states, i):
             split = jax.vmap(lambda kr: jax.random.split(jax.random.fold_in(kr, i)))(k_runs)
             k_ask, k_tell = split[:, 0], split[:, 1]
             z, states = jax.vmap(lambda kk, s: tuner.ask(kk, s, box))(k_ask, states)
             n_k, n_p, d = z.shape
-            values, grads = _evaluate(objective, z.reshape(n_k * n_p, d), devices, mode)
+            values, grads = _evaluate(objective_, z.reshape(n_k * n_p, d), devices, mode)
             values = values.reshape((n_k, n_p) + values.shape[1:])
             grads = None if grads is None else grads.reshape(n_k, n_p, d)
             costs = values if scalarise is None else jax.vmap(scalarise)(values, extra)
@@ -67,9 +78,18 @@ def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
         return lax.scan(body, states, jnp.arange(n_iters))
 
     t0 = time.perf_counter()
-    compiled = eqx.filter_jit(run).lower(tuner, box, keys, extra).compile()
+    args = (tuner, box, keys, extra) + ((obj_arrays,) if share_compiled else ())
+    signature = None
+    if share_compiled and scalarise is None:
+        signature = (_structure_key(objective), _structure_key(args[:4]), n_iters, devices, mode,
+                     start)
+    compiled = None if signature is None else _COMPILED.get(signature)
+    if compiled is None:
+        compiled = eqx.filter_jit(run).lower(*args).compile()
+        if signature is not None:
+            _COMPILED.put(signature, compiled)
     t1 = time.perf_counter()
-    states, (zs, values) = jax.block_until_ready(compiled(tuner, box, keys, extra))
+    states, (zs, values) = jax.block_until_ready(compiled(*args))
     return states, zs, values, t1 - t0, time.perf_counter() - t1
 
 
@@ -115,10 +135,12 @@ class Repeats:
 
 
 def run_repeats(tuner: AbstractTuner, objective, keys, n_iters: int, target: Optional[float] = None,
-                devices: int = 1) -> Repeats:
+                devices: int = 1, start: str = "defaults", share_compiled: bool = False) -> Repeats:
     """K = len(keys) runs of `tuner` on `objective` as one vmapped batch (module doc); `keys`
     a (K,) array of JAX keys (e.g. `jax.random.split(key, K)`). target: the cost whose first
-    reach is counted (default: the median of the K best costs)."""
+    reach is counted (default: the median of the K best costs). start: "defaults" or "random"
+    (each seed from its own random point of the box; `tune.run`'s `start`). share_compiled:
+    as `tune.run`'s."""
     from .function_objective import FunctionObjective
     from .objective import Objective
 
@@ -132,8 +154,10 @@ def run_repeats(tuner: AbstractTuner, objective, keys, n_iters: int, target: Opt
                          "(jax.random.split(key, K))")
     if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
         raise ValueError(f"{owner}: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
+    check_choice(owner, "start", start, STARTS)
     states, zs, values, compile_s, wall_s = vmapped_tuners(objective, tuner, keys, int(n_iters),
-                                                           devices=devices)
+                                                           devices=devices, start=start,
+                                                           share_compiled=share_compiled)
     best_z, best_j = jax.vmap(tuner.best)(states)
     values = np.asarray(values)  # (n_iters, K, P)
     safe = np.where(np.isnan(values), np.inf, values)

@@ -31,8 +31,9 @@ from ..fast_paths import compiler_options
 from ..fast_paths.xla_options import setup_options
 from .. import distributed as _distributed
 from . import checkpoint as _checkpoint
-from ._base import AbstractTuner, Box
-from .batch import _evaluate, _value_key, fast_paths_of, grad_mode_of
+from .._validation import check_choice
+from ._base import STARTS, AbstractTuner, Box
+from .batch import _evaluate, _structure_key, _value_key, fast_paths_of, grad_mode_of
 from .constraints import INFEASIBLE
 from .function_objective import FunctionObjective
 from .objective import Objective
@@ -135,14 +136,6 @@ _COMPILED = BoundedCache(16)  # signature -> (compiled loop, its progress channe
 
 
 
-def _structure_key(tree):
-    """A hashable key of a pytree's structure, static parts and array shapes (not values)."""
-    dynamic, static = eqx.partition(tree, eqx.is_array)
-    leaves, treedef = jax.tree_util.tree_flatten(dynamic)
-    return (treedef, tuple((x.shape, str(x.dtype)) for x in leaves),
-            tuple(jax.tree_util.tree_leaves(static)), jax.tree_util.tree_structure(static))
-
-
 def _compiled_chunk(objective, args, length, n_devices, report, replicated=None, shared=False):
     """The compiled chunk for this objective and these argument shapes, its progress channel
     (None without `report`), and the seconds spent compiling it.
@@ -226,7 +219,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         checkpoint: Optional[str] = None, checkpoint_every: Optional[int] = None, resume: bool = False,
         devices: Optional[int] = None, progress=None,
         progress_every: Optional[int] = None, step_check: bool = True,
-        share_compiled: bool = False) -> TuneResult:
+        share_compiled: bool = False, start: str = "defaults") -> TuneResult:
     """Run `tuner` on `objective` for `n_iters` iterations (population_size evaluations each).
 
     checkpoint: a file written atomically every `checkpoint_every` iterations (default 10;
@@ -247,6 +240,8 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
         loop as arguments, so that objectives differing only in those values (disturbance
         levels, plants, horizons of equal step count) share one compilation; by default they
         are constants folded into the loop (each step faster, one compilation per objective).
+    start: "defaults" (the objective's starting gains are the first candidate) or "random" (a
+        point of the box drawn from `key` instead: fair comparisons of tuners and seeds).
     """
     if not isinstance(tuner, AbstractTuner):
         raise ValueError(f"tune.run: parameter 'tuner' must be a jaxctrl tuner, got {type(tuner).__name__}")
@@ -259,6 +254,7 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
                          "tune.pareto")
     if not isinstance(n_iters, (int, np.integer)) or n_iters < 1:
         raise ValueError(f"tune.run: parameter 'n_iters' must be an integer >= 1, got {n_iters!r}")
+    check_choice("tune.run", "start", start, STARTS)
     if progress_every is not None and (not isinstance(progress_every, (int, np.integer)) or progress_every < 1):
         raise ValueError(f"tune.run: parameter 'progress_every' must be an integer >= 1, got {progress_every!r}")
     if checkpoint_every is None:
@@ -282,9 +278,9 @@ def run(tuner: AbstractTuner, objective: Objective, key, n_iters: int, *,
     length = int(min(checkpoint_every, n_iters))
     key = key if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else jax.random.wrap_key_data(key)
     key_data = np.asarray(jax.random.key_data(key))
-    signature = _signature(tuner, objective, n_iters, key_data)
+    signature = _signature(tuner, objective, n_iters, key_data) + ("" if start == "defaults" else start)
 
-    box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
+    box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0).started(start, key)
     state, k_run = _start(tuner, box, key, compiler_options=setup_options(
         getattr(objective, "dtype", None), fast_paths_of(objective)))
     population = tuner.population_size(objective.dim)
