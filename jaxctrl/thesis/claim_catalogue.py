@@ -86,9 +86,16 @@ CLAIMS = (
     Claim("absmc_robust",
           "ANFIS adaptive BSMC controller is robust while considering the uncertainties in the "
           "system parameters and disturbances in the input torque.", "§2.8",
-          "ABSMC's tail error over perturbed plants and disturbance levels",
-          "tail RMS error < 1e-2 rad under every +-10 % parameter draw and level", "count",
-          "not_run"),
+          "ABSMC's worst-joint tail RMS error (last 20 %) on plants with every parameter x "
+          "U[0.9, 1.1], at 0, 10, 50 % (robustness.adaptive)",
+          "below 1e-2 rad in every draw at every level", "count", "absmc_robust"),
+    Claim("apidsmcb_robust",
+          "The proposed neuro-fuzzy-based adaptive controller offers several advantages such as "
+          "the consistent estimation and considerable robustness to parameter variation and "
+          "external disturbance.", "Abstract",
+          "ANFIS-APIDSMCB's worst-joint tail RMS error on 2-DOF plants with every parameter x "
+          "U[0.9, 1.1], at 5 and 10 % (robustness.adaptive)",
+          "below 1e-2 rad in every draw at every level", "count", "apidsmcb_robust"),
     Claim("gauss2mf_least_error",
           "From Table 2.6.1, it is observed that the ‘gauss2mf’ membership function provides "
           "minimum training error for all three cases.", "§2.6",

@@ -357,6 +357,30 @@ def nn_reduces_chattering_tuned(results):
     return _row(count_verdict(flags), "; ".join(parts), "chattering") if flags else None
 
 
+def _robust(results, law):
+    rows = [r for r in _rows(results, "robustness.adaptive") or [] if r["law"] == law]
+    if not rows:
+        return None
+    from .robustness_item import TAIL_LIMIT
+
+    flags = [r["failed"] == 0 and r["worst"] < TAIL_LIMIT for r in rows]
+    base = [r for r in _rows(results, "robustness.adaptive") if not r["adaptive"]
+            and r["scenario"] == rows[0]["scenario"]]
+    return _row(count_verdict(flags), f"{law}, worst tail RMS per level: "
+                + ", ".join(f"{_g(r['level'])} % {_g(r['worst'])} rad" for r in rows)
+                + f" over {rows[0]['draws']} draws; the fixed-gain {base[0]['law'] if base else '-'}: "
+                + ", ".join(f"{_g(r['worst'])}" for r in base), "robustness.adaptive",
+                seeds=rows[0]["draws"])
+
+
+def absmc_robust(results):
+    return _robust(results, "absmc")
+
+
+def apidsmcb_robust(results):
+    return _robust(results, "anfis_apidsmcb")
+
+
 def not_run(results):
     return _row("not testable", "no reproduce item runs it yet", "-", seeds=0)
 

@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import experiments, observer_item, other_readings, printed_bounds
+from . import experiments, observer_item, other_readings, printed_bounds, robustness_item
 from .claims import claims, claims_json, format_claims
 from .figures import EXTRA
 from .items import FULL, QUICK, _compare_item, _convergence_item, _overlay_item, _study_item, jsonable
@@ -80,7 +80,7 @@ ITEMS = [
                   (12.0, 60.0)),
     experiments.REACHING,
     printed_bounds.item(), other_readings.CH3_DISTURBANCE, other_readings.CH45_PRINTED,
-    observer_item.OBSERVER_CONVERGENCE,
+    observer_item.OBSERVER_CONVERGENCE, robustness_item.ROBUSTNESS,
 ]
 ITEM_IDS = [item.id for item in ITEMS]
 
