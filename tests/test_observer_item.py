@@ -27,6 +27,7 @@ def test_observer_convergence_on_a_closed_form():
     assert np.isinf(np.asarray(never["t_q"])).all()
 
 
+@pytest.mark.slow  # ~15 s of rollouts: the judges' logic runs on fake rows by default
 def test_the_item_measures_every_observer_law(tmp_path):
     result = observer_item.run(TINY, tmp_path)
     assert [r["law"] for r in result["rows"]] == list(observer_item.OBSERVER_LAWS)
@@ -36,3 +37,13 @@ def test_the_item_measures_every_observer_law(tmp_path):
         assert max(r["tail_rms_q"]) < 1e-2
     assert (tmp_path / result["figures"][0]).stat().st_size > 10_000
     assert "| nnaobsmc | otdirm_ch4 |" in observer_item.format_result(result, TINY)
+
+
+def test_the_observer_judge_on_given_rows():
+    from jaxctrl.thesis import claims
+
+    rows = [dict(law=f"nnao{k}", converged=k != "smc", tail_rms_p=[0.1, 0.0, 0.0])
+            for k in ("smc", "bsmc", "ibsmc")]
+    found = {c["id"]: c for c in claims.claims({"observer.convergence": {"rows": rows}})}
+    assert found["observer_converges"]["verdict"] == "partly holds"
+    assert found["observer_converges"]["evidence"].startswith("2 of 3 laws settle")

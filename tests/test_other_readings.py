@@ -42,6 +42,7 @@ def test_the_fed_forward_disturbance_makes_j_level_independent(ch3):
     assert "| smcb (3.4.4) | proportional to tau |" in text
 
 
+@pytest.mark.slow  # ~20 s of rollouts (10 laws x readings); `reaches` is tested by default
 def test_the_ch45_readings_are_measured_and_judged():
     result = other_readings._ch45_run(TINY, None)
     rows = result["rows"]
