@@ -87,7 +87,7 @@ def test_claims_verdicts_from_results():
     assert found["observer_superior"]["verdict"] == "partly holds"
     assert found["less_variation"]["verdict"] == "holds"
     assert found["tracking_converges"]["verdict"] == "partly holds"  # 2 of 3 laws below 1e-3
-    assert found["anfis_over_nn"]["verdict"] == "not run" and found["weights_offline_pso"]["verdict"] == "not testable"
+    assert found["anfis_over_nn"]["verdict"] == "not run" and found["weights_offline_pso"]["verdict"] == "not run"
     assert all(c["preview"] for c in found.values() if c["verdict"] in claims.VERDICTS[:3])
     # over seeds, the pairs are tuning x seed
     seeded = [dict(r, best_costs=[r["best_cost"], r["best_cost"] * 1.01]) for r in single]

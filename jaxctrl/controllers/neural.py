@@ -23,6 +23,8 @@ tau = Lambda3 s_hat + K tanh(s_hat / phi) + W^T sigma(X_hat), are this law with 
 
 Choices the thesis leaves open (fields, defaults in the catalogue): k1 = 10, B = 50,
 the RBF basis (7 neurons on the diagonal of [-1.5, 1.5]^(5n), width sqrt(5n)), initial W = 0.
+`initial_weights` (an (n_neurons, n) array) starts W elsewhere: the abstract's weights
+"adjusted off-line using PSO" are this field tuned by a selector (`thesis.offline_weights`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from ..fast_paths import kernels
-from ..networks import RBFLayer
+from ..networks import RBFLayer, check_initial_weights, initial_weights
 from ..plants import AbstractManipulator
 from ._base import AbstractController
 from .smc import model_terms
@@ -61,9 +63,11 @@ class NeuralSlidingModeController(AbstractController):
     phi_twice: bool = eqx.field(static=True, default=False)
     network_velocity: str = eqx.field(static=True, default="qd")
     reaching_sign: float = eqx.field(static=True, default=1.0)
+    initial_weights: Array | None = None  # W(0); None: zeros
 
     def __check_init__(self):
         check_switching(self.switching)
+        check_initial_weights("NeuralSlidingModeController", self.initial_weights, self.network)
         if self.network_velocity not in ("qd", "p_hat"):
             raise ValueError("NeuralSlidingModeController: parameter 'network_velocity' must be "
                              f"'qd' or 'p_hat', got {self.network_velocity!r}")
@@ -71,7 +75,8 @@ class NeuralSlidingModeController(AbstractController):
     def init(self, scenario):
         dtype = jnp.result_type(scenario.q0)
         n = scenario.n_dof
-        weights = jnp.zeros((self.network.n_neurons, n), dtype=dtype)
+        weights = initial_weights("NeuralSlidingModeController", self.initial_weights,
+                                  self.network, n, dtype)
         return (jnp.zeros(n, dtype=dtype), weights)
 
     def _signals(self, measurement, reference, state):

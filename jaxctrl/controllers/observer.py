@@ -8,7 +8,8 @@ Positions q are measured, velocities p = qd estimated (reading 6, docs/thesis-re
     W_o_dot   = B_o sigma_o(q_hat, p_hat) p_tilde^T                                (4.30)
 
 with q_tilde = q - q_hat, p_tilde = p - p_hat and Lambda2 = Lambda1 Lambda3 (after 4.29).
-W_o^T sigma_o approximates H(q, p) = -D^-1 (C p + G + F) (4.21).
+W_o^T sigma_o approximates H(q, p) = -D^-1 (C p + G + F) (4.21). W_o(0) = 0 unless
+`initial_weights` gives it (the abstract's off-line PSO of the weights, `thesis.offline_weights`).
 
 As printed the correction needs q_tilde_dot = p_tilde - Lambda1 q_tilde, and (4.30) needs p_tilde:
 the velocity being estimated (reading 13). `form`:
@@ -30,7 +31,7 @@ import jax.numpy as jnp
 
 from .._custom_types import Array
 from ..fast_paths import kernels
-from ..networks import RBFLayer
+from ..networks import RBFLayer, check_initial_weights, initial_weights
 from ..plants import AbstractManipulator
 from ..plants._base import model_terms
 from ._base import AbstractController, Measurement
@@ -56,8 +57,10 @@ class NNAO(eqx.Module):
     omega_f: Array
     form: str = eqx.field(static=True, default="realisable")
     adapt: bool = eqx.field(static=True, default=True)
+    initial_weights: Array | None = None  # W_o(0); None: zeros
 
     def __check_init__(self):
+        check_initial_weights("NNAO", self.initial_weights, self.network)
         if self.form not in ("realisable", "printed"):
             raise ValueError(f"NNAO: parameter 'form' must be 'realisable' or 'printed', got {self.form!r}")
 
@@ -68,7 +71,7 @@ class NNAO(eqx.Module):
     def init(self, scenario):
         dtype = jnp.result_type(scenario.q0)
         n = scenario.n_dof
-        weights = jnp.zeros((self.network.n_neurons, n), dtype=dtype)
+        weights = initial_weights("NNAO", self.initial_weights, self.network, n, dtype)
         # starts at the measured position, at rest, with the filter settled on q_tilde = 0
         return (scenario.q0, jnp.zeros(n, dtype=dtype), weights, jnp.zeros(n, dtype=dtype))
 

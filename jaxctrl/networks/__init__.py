@@ -15,6 +15,8 @@ from .mlp import MLP as MLP
 from .mlp import MLPHistory as MLPHistory
 from .mlp import fit_mlp as fit_mlp
 from .rbf import RBFLayer as RBFLayer
+from .rbf import check_initial_weights as check_initial_weights
+from .rbf import initial_weights as initial_weights
 from .serialise import ExpOutput as ExpOutput
 from .serialise import load_model as load_model
 from .serialise import save_model as save_model

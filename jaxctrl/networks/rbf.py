@@ -62,3 +62,24 @@ class RBFLayer(eqx.Module):
     def __call__(self, x):
         d2 = jnp.sum((x[None, :] - self.centres) ** 2, axis=-1)
         return jnp.exp(-d2 / (2 * self.widths**2))
+
+
+def check_initial_weights(owner: str, weights, layer: RBFLayer):
+    """`initial_weights` is None or a float array of n_neurons rows (W(0) of W^T sigma)."""
+    if weights is None:
+        return
+    shape = getattr(weights, "shape", None)
+    if shape is None or len(shape) != 2 or shape[0] != layer.n_neurons:
+        raise ValueError(f"{owner}: parameter 'initial_weights' must be None or an array of shape "
+                         f"(n_neurons, n_dof) = ({layer.n_neurons}, n), got "
+                         f"{shape if shape is not None else type(weights).__name__}")
+
+
+def initial_weights(owner: str, weights, layer: RBFLayer, n: int, dtype):
+    """W(0): zeros (m, n), or the given (m, n) array in `dtype`."""
+    if weights is None:
+        return jnp.zeros((layer.n_neurons, n), dtype=dtype)
+    if weights.shape[1] != n:
+        raise ValueError(f"{owner}: parameter 'initial_weights' has {weights.shape[1]} columns, "
+                         f"the scenario has {n} joints")
+    return jnp.asarray(weights, dtype=dtype)

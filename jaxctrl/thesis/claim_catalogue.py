@@ -156,7 +156,10 @@ CLAIMS = (
     Claim("weights_offline_pso",
           "To overcome local minima problem, the weights of both NN observer and NN "
           "approximator are adjusted off-line using PSO.", "Abstract",
-          "pre-trained (PSO) against on-line-from-zero weights", "-", "-", "not_run"),
+          "J (ISTE) over a test horizon of three laws (NNAOSMC, NNAOBSMC, NNAOTSMC) whose "
+          "initial weights W(0), W_o(0) PSO pre-trained on a shorter horizon, against the same "
+          "laws from W(0) = W_o(0) = 0, both adapting on-line (weights.offline)",
+          "pre-trained J <= from-zero J; " + _DIRECTION, _PAIRED, "weights_offline_pso"),
     Claim("finite_time_tsmc",
           "The finite times for proposed method (i.e., NNAOTSMC) are calculated as 0.0621 sec, "
           "0.0642 sec and 0.0639 sec for link 1, link 2, and link 3 respectively.", "§5.5",

@@ -381,8 +381,20 @@ def apidsmcb_robust(results):
     return _robust(results, "anfis_apidsmcb")
 
 
-def not_run(results):
-    return _row("not testable", "no reproduce item runs it yet", "-", seeds=0)
+def weights_offline_pso(results):
+    """Pre-trained (PSO, off-line) against from-zero initial weights, paired over law x seed on
+    the test horizon's J (`offline_weights.pairs`)."""
+    from .offline_weights import pairs
+
+    result = results.get("weights.offline")
+    if not result:
+        return None
+    found = pairs(result)
+    labels = [f"{r['law']} seed {s}" for r in result["rows"] for s in r["seeds"]]
+    out = paired([b for b, _ in found], [w for _, w in found], labels, "weights.offline")
+    if out is not None:
+        out["seeds"] = max(len(r["seeds"]) for r in result["rows"])
+    return out
 
 
 def not_testable_crlsmc(results):

@@ -18,7 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import experiments, observer_item, other_readings, printed_bounds, robustness_item
+from . import (experiments, observer_item, offline_weights, other_readings, printed_bounds,
+               robustness_item)
 from .claims import claims, claims_json, format_claims
 from .figures import EXTRA
 from .items import FULL, QUICK, _compare_item, _convergence_item, _overlay_item, _study_item, jsonable
@@ -31,56 +32,56 @@ _CH3 = [(n, n, {}) for n in ("pid", "smc", "smcb", "pidsmcb", "nn_apidsmcb", "an
 
 ITEMS = [
     _study_item("single_pd_pid", 2, "PD and PID: Nelder-Mead, GA, PSO on IATE, ISE, ISTE",
-                ("2.3.1", "2.3.2", "2.3.3", "2.3.4", "2.7.1", "2.7.2"), (70.0, 300.0)),
+                ("2.3.1", "2.3.2", "2.3.3", "2.3.4", "2.7.1", "2.7.2"), (85.0, 300.0)),
     _study_item("single_levels", 2, "PID over 0-50 % disturbances (GA all criteria, PSO ISTE)",
-                ("2.3.5", "2.3.6", "2.3.7", "2.3.8", "2.3.9", "2.7.3"), (95.0, 400.0)),
-    _study_item("bsmc_levels", 2, "BSMC over 0-50 % disturbances", ("2.7.4",), (21.0, 120.0)),
+                ("2.3.5", "2.3.6", "2.3.7", "2.3.8", "2.3.9", "2.7.3"), (20.0, 400.0)),
+    _study_item("bsmc_levels", 2, "BSMC over 0-50 % disturbances", ("2.7.4",), (6.0, 120.0)),
     _overlay_item("figures.chapter2", 2, [
         ("Fig 2.15", "single_link_ch2", [(n, n, {}) for n in ("pd", "pid", "bsmc", "absmc")]),
         ("Figs 2.3-2.8", "single_link_ch2", _PID_LEVELS),
         ("Figs 2.12-2.14", "single_link_ch2", _LEVELS)],
-        (17.0, 40.0), "the single link: PD, PID, BSMC, ABSMC; PID and BSMC over the disturbance levels"),
+        (5.0, 40.0), "the single link: PD, PID, BSMC, ABSMC; PID and BSMC over the disturbance levels"),
     _convergence_item("convergence.chapter2", 2, "single_link_ch2", "pid", ["Kp", "Ki", "Kd"],
-                      dict(Kp=(1e-2, 1e5), Ki=(0.0, 1e5), Kd=(0.1, 1e4)), (16.0, 60.0)),
+                      dict(Kp=(1e-2, 1e5), Ki=(0.0, 1e5), Kd=(0.1, 1e4)), (11.0, 60.0)),
     _study_item("scheduling", 3, "learned gain scheduling: ANFIS training error, PSO / NN / "
                 "ANFIS J at the test levels", ("2.6.1", "3.3.1", "3.4.6", "3.5.5"),
-                (142.0, 1400.0)),
+                (70.0, 1400.0)),
     _study_item("two_link_pid", 3, "2-DOF PID on IATE, ISE, ISTE at 5 % and 10 %",
-                ("3.4.1", "3.4.2"), (31.0, 120.0)),
+                ("3.4.1", "3.4.2"), (17.0, 120.0)),
     _study_item("two_link_smc", 3, "2-DOF SMC, SMCB, PIDSMCB at 5, 7.5, 10 % and PID",
-                ("3.4.3", "3.4.4", "3.4.5"), (51.0, 200.0)),
-    _study_item("two_link_tuners", 3, "2-DOF PIDSMCB: Nelder-Mead, GA, PSO", (), (14.0, 60.0)),
-    _study_item("three_link_pid", 3, "3-DOF PID", ("3.5.1",), (9.0, 30.0)),
+                ("3.4.3", "3.4.4", "3.4.5"), (22.0, 200.0)),
+    _study_item("two_link_tuners", 3, "2-DOF PIDSMCB: Nelder-Mead, GA, PSO", (), (12.0, 60.0)),
+    _study_item("three_link_pid", 3, "3-DOF PID", ("3.5.1",), (11.0, 30.0)),
     _study_item("three_link_smc", 3, "3-DOF SMC, SMCB, PIDSMCB at 5, 7.5, 10 %",
-                ("3.5.2", "3.5.3", "3.5.4"), (83.0, 300.0)),
+                ("3.5.2", "3.5.3", "3.5.4"), (37.0, 300.0)),
     _overlay_item("figures.chapter3", 3, [
         ("Figs 3.4-3.10", "two_link_ch3", _CH3), ("Figs 3.12-3.14", "three_link_ch3", _CH3),
         (f"{EXTRA}: PIDSMCB at 5, 7.5, 10 %", "two_link_ch3",
          [(f"{p:g} %", "pidsmcb", dict(disturbance_percent=p)) for p in (5.0, 7.5, 10.0)])],
-        (26.0, 60.0), "the 2- and 3-DOF arms: PID, SMC, SMCB, PIDSMCB and the scheduled laws"),
+        (25.0, 60.0), "the 2- and 3-DOF arms: PID, SMC, SMCB, PIDSMCB and the scheduled laws"),
     _convergence_item("convergence.chapter3", 3, "two_link_ch3", "pidsmcb",
-                      ["Kp", "Ki", "Kd", "K_w", "phi"], _ARM, (31.0, 120.0)),
+                      ["Kp", "Ki", "Kd", "K_w", "phi"], _ARM, (19.0, 120.0)),
     _compare_item("compare.4.5", 4, "otdirm_ch4_smc", ["smc", "nnsmc", "nnaosmc"], ("4.5.1",),
-                  ("Figs 4.5-4.10", "Figs 4.11-4.13", EXTRA), (12.0, 60.0)),
+                  ("Figs 4.5-4.10", "Figs 4.11-4.13", EXTRA), (10.0, 60.0)),
     experiments.INPUT_4_8_1,
     _compare_item("compare.4.8", 4, "otdirm_ch4", ["bsmc", "nnbsmc", "nnaobsmc"],
                   ("4.8.2", "4.8.3", "4.8.4"), ("Figs 4.16-4.24", "Figs 4.25-4.27", "Figs 4.28-4.30"),
-                  (12.0, 60.0)),
+                  (8.0, 60.0)),
     _compare_item("compare.4.12", 4, "otdirm_ch4", ["ibsmc", "nnibsmc", "nnaoibsmc"],
                   ("4.12.1", "4.12.2", "4.12.3"), ("Figs 4.39-4.47", "Figs 4.48-4.50", "Figs 4.51-4.53"),
-                  (12.0, 60.0)),
+                  (9.0, 60.0)),
     experiments.PRINTED_LAWS, experiments.LAB, experiments.CHATTERING,
     _compare_item("compare.5.5", 5, "otdirm_ch5", ["tsmc", "nntsmc", "nnaotsmc"],
                   ("5.5.1", "5.5.2", "5.5.3"), ("Figs 5.3-5.11", "Figs 5.12-5.14", "Figs 5.15-5.17"),
-                  (12.0, 60.0)),
+                  (9.0, 60.0)),
     _compare_item("compare.5.9", 5, "otdirm_ch5", ["btsmc", "nnbtsmc", "nnaobtsmc"],
-                  ("5.9.1", "5.9.2", "5.9.3"), ("Figs 5.20-5.28", "Figs 5.29-5.31", "Figs 5.32-5.34"), (12.0, 60.0)),
+                  ("5.9.1", "5.9.2", "5.9.3"), ("Figs 5.20-5.28", "Figs 5.29-5.31", "Figs 5.32-5.34"), (10.0, 60.0)),
     _compare_item("compare.5.13", 5, "otdirm_ch5", ["ibtsmc", "nnibtsmc", "nnaoibtsmc"],
                   ("5.13.1", "5.13.2", "5.13.3"), ("Figs 5.37-5.45", "Figs 5.46-5.48", "Figs 5.49-5.51"),
                   (12.0, 60.0)),
     experiments.REACHING,
     printed_bounds.item(), other_readings.CH3_DISTURBANCE, other_readings.CH45_PRINTED,
-    observer_item.OBSERVER_CONVERGENCE, robustness_item.ROBUSTNESS,
+    observer_item.OBSERVER_CONVERGENCE, robustness_item.ROBUSTNESS, offline_weights.OFFLINE_WEIGHTS,
 ]
 ITEM_IDS = [item.id for item in ITEMS]
 
