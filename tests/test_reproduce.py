@@ -160,3 +160,17 @@ def test_quick_reproduction_of_everything(tmp_path):
     assert all(c["verdict"] in claims.VERDICTS for c in report["claims"])
     assert json.loads((tmp_path / "claims.json").read_text())
     assert len(list((tmp_path / "figures").glob("*.png"))) >= 15
+
+
+def test_saved_reads_the_selected_items_of_a_finished_run(tmp_path):
+    assert reproduce.saved(["chapter4"], tmp_path) is None
+    offline = {"rows": [dict(law="nnaosmc", seeds=[0], from_zero=dict(J_test=2.0),
+                             pretrained=[dict(J_test=1.0)])]}
+    (tmp_path / "report.json").write_text(json.dumps(dict(
+        mode="full", mode_description="full", results={"weights.offline": offline, "study.bsmc_levels": {"rows": []}},
+        seconds={"weights.offline": 3.0, "study.bsmc_levels": 5.0})))
+    got = reproduce.saved(["chapter4"], tmp_path)
+    assert got["items"] == ["weights.offline"] and got["total_seconds"] == 3.0
+    assert got["mode_object"] is items.FULL
+    verdicts = {c["id"]: c["verdict"] for c in got["claims"]}
+    assert verdicts["weights_offline_pso"] == "holds" and verdicts["ga_over_fminsearch"] == "not run"

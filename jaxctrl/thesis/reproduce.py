@@ -203,6 +203,22 @@ def reproduce(selection=("all",), out="results/reproduce", quick=False, progress
     return report
 
 
+def saved(selection, folder):
+    """The selected items of a finished run in `folder` (its report.json; e.g. the committed
+    full run, docs/reproduction), as `reproduce` returns them with the claims judged on those
+    items only, and its `Mode` under "mode_object"; None when the folder holds no report."""
+    path = Path(folder) / "report.json"
+    if not path.is_file():
+        return None
+    full = json.loads(path.read_text())
+    ids = [i.id for i in select(selection) if i.id in full["results"]]
+    results = {k: full["results"][k] for k in ids}
+    mode = {FULL.name: FULL, QUICK.name: QUICK}.get(full["mode"], QUICK)
+    return dict(full, items=ids, results=results, claims=claims(results, mode.name),
+                seconds={k: full["seconds"][k] for k in ids},
+                total_seconds=sum(full["seconds"][k] for k in ids), mode_object=mode)
+
+
 def format_report(items, results, report, mode, claims_md) -> str:
     from .._version import __version__
 
