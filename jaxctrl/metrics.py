@@ -83,6 +83,14 @@ def mse(ts, x) -> Array:
     return jnp.mean(x * x, axis=0)
 
 
+def tail_rms(ts, x, fraction: float = 0.2) -> Array:
+    """RMS per channel over the last `fraction` of the samples (the error the loop leaves once
+    its transient is over; samples from int((1 - fraction) N) on); ts unused."""
+    x = jnp.asarray(x)
+    tail = x[int((1.0 - fraction) * x.shape[0]):]
+    return jnp.sqrt(jnp.mean(tail * tail, axis=0))
+
+
 def total_variation(ts, x) -> Array:
     """TV = sum_j |x_{j+1} - x_j| per channel (Eq. 4.95); ts unused."""
     return jnp.sum(jnp.abs(jnp.diff(jnp.asarray(x), axis=0)), axis=0)

@@ -38,6 +38,14 @@ def test_mse_tv_and_two_norm():
     np.testing.assert_allclose(metrics.input_2norm(ts, x)[1], np.sqrt(ts.shape[0]))
 
 
+def test_tail_rms_is_the_rms_of_the_last_fifth():
+    x = jnp.concatenate([jnp.full((80, 2), 100.0), jnp.stack([jnp.full(20, 3.0), jnp.arange(20.0)], 1)])
+    np.testing.assert_allclose(metrics.tail_rms(None, x), [3.0, np.sqrt(np.mean(np.arange(20.0) ** 2))])
+    np.testing.assert_allclose(metrics.tail_rms(None, x, fraction=0.5)[0], np.sqrt((30 * 1e4 + 20 * 9) / 50))
+    batched = jax.jit(jax.vmap(lambda y: metrics.tail_rms(None, y)))(jnp.stack([x, 2 * x]))
+    np.testing.assert_allclose(batched[1], 2 * batched[0])
+
+
 def test_reaching_time():
     ts = jnp.linspace(0, 1, 1001)
     s = jnp.stack([jnp.exp(-10 * ts), jnp.ones_like(ts)], axis=1)
@@ -61,7 +69,8 @@ def test_closed_form_reaching_times():
 
 def test_metrics_are_differentiable_and_jittable_at_zero_error():
     ts = jnp.linspace(0.0, 1.0, 11)
-    for fn in (metrics.ise, metrics.iste, metrics.ist2e, metrics.mse, metrics.input_2norm):
+    for fn in (metrics.ise, metrics.iste, metrics.ist2e, metrics.mse, metrics.input_2norm,
+               metrics.tail_rms):
         g = jax.jit(jax.grad(lambda x: jnp.sum(fn(ts, x + 1e-3))))(jnp.zeros(11))
         assert np.all(np.isfinite(g))
     batched = jax.vmap(lambda x: metrics.iste(ts, x))(jnp.ones((4, 11)))

@@ -80,8 +80,7 @@ def run_comparison(scenario_name: str, controller_names, t1=30.0, dt=1e-4, subst
             "norm2": np.asarray(metrics.input_2norm(traj.ts, traj.tau)).tolist(),
             # the box plots' spread (Figs 4.28-4.30) and the error left at the end
             "tau_iqr": np.subtract(*np.percentile(np.asarray(traj.tau), [75, 25], axis=0)).tolist(),
-            "tail_rms": np.sqrt(np.mean(np.asarray(traj.error)[int(0.8 * len(traj.ts)):] ** 2,
-                                        axis=0)).tolist(),
+            "tail_rms": np.asarray(metrics.tail_rms(traj.ts, traj.error)).tolist(),
             "thesis": {k: {"table": v[0], "values": v[1]} for k, v in
                        thesis_values(scenario_name, name).items()},
             "tau": np.asarray(traj.tau[:: max(1, len(traj.ts) // 5000)]),

@@ -231,11 +231,10 @@ def _overlay_item(item_id, chapter, groups, seconds, title):
                 scn = scenarios.make(scenario, t1=mode.figure_t1, **overrides)
                 traj = simulate(scn, controllers.make(ctrl_name, scn.plant), save_every=10)
                 traces[name] = figures.Trace.of(traj)
-                e = np.asarray(traj.error)
                 rows.append(dict(figure=label, scenario=scenario, member=name, status=int(traj.status),
                                  iste=float(np.sum(metrics.iste(traj.ts, traj.error))),
                                  tv=float(np.sum(metrics.total_variation(traj.ts, traj.tau))),
-                                 tail_rms=float(np.sqrt(np.mean(e[int(0.8 * len(e)):] ** 2)))))
+                                 tail_rms=float(np.sqrt(np.mean(metrics.tail_rms(traj.ts, traj.error) ** 2)))))
             _save_traces(out, f"{item_id}_{k}", traces)
             paths.append(_fig(out, f"{item_id}_{k}"))
             figures.overlay(traces, out / paths[-1], f"{label}: {scenario}")

@@ -23,13 +23,11 @@ def run(mode, out):
         q_t, p_t = (np.asarray(traj.outputs[k]) for k in ("q_tilde", "p_tilde"))
         ok = int(traj.status) == 0 and np.all(np.isfinite(q_t)) and np.all(np.isfinite(p_t))
         conv = metrics.observer_convergence(ts, q_t, p_t, TOL_Q, TOL_P) if ok else None
-        tail = slice(int(0.8 * len(ts)), None)
         rows.append(dict(law=law, scenario=scenario, status=int(traj.status),
                          q_tilde0=np.abs(q_t[0]), p_tilde0=np.abs(p_t[0]),
                          t_q=None if conv is None else conv["t_q"],
                          t_p=None if conv is None else conv["t_p"],
-                         tail_rms_q=np.sqrt(np.mean(q_t[tail] ** 2, axis=0)),
-                         tail_rms_p=np.sqrt(np.mean(p_t[tail] ** 2, axis=0)),
+                         tail_rms_q=metrics.tail_rms(ts, q_t), tail_rms_p=metrics.tail_rms(ts, p_t),
                          converged=bool(ok and np.all(np.isfinite(conv["t_q"]))
                                         and np.all(np.isfinite(conv["t_p"])))))
         if ok:

@@ -40,7 +40,7 @@ def _law_run(law, scenario, mode):
     import jax
     import jax.numpy as jnp
 
-    from .. import controllers, scenarios
+    from .. import controllers, metrics, scenarios
     from ..simulate import simulate
     from ..tune.objective import objective
     from ..tune.parallel import run_repeats
@@ -65,10 +65,9 @@ def _law_run(law, scenario, mode):
         # the objective's own sampling (save_every=10), so J_test is test_obj(theta) exactly
         traj = simulate(test, test_obj.controller_for(theta), save_every=10)
         ok = int(traj.status) == 0
-        tail = slice(int(0.8 * traj.ts.shape[0]), None)
         return dict(J_train=float(j_train), J_test=float(test_obj.cost_of(traj)) if ok else float("inf"),
                     status=int(traj.status),
-                    tail_rms=np.sqrt(np.mean(np.asarray(traj.error)[tail] ** 2, axis=0)) if ok
+                    tail_rms=metrics.tail_rms(traj.ts, traj.error) if ok
                     else [float("nan")] * n), traj
 
     from_zero, zero_traj = measures(zeros, obj(zeros))

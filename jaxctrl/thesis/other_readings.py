@@ -132,8 +132,8 @@ def measures(traj) -> dict:
     from .. import metrics
 
     e, tau = np.asarray(traj.error), np.asarray(traj.tau)
-    tail = e[int(0.8 * len(e)):]
-    return dict(mse_all=np.mean(e ** 2, axis=0), mse_tail=np.mean(tail ** 2, axis=0),
+    return dict(mse_all=np.asarray(metrics.mse(traj.ts, e)),
+                mse_tail=np.asarray(metrics.tail_rms(traj.ts, e)) ** 2,
                 mse_final=e[-1] ** 2, tv=np.asarray(metrics.total_variation(traj.ts, tau)),
                 norm=np.asarray(metrics.input_2norm(traj.ts, tau)))
 

@@ -59,18 +59,10 @@ def along_reference(scenario, friction: bool = True):
     return ts, np.asarray(tau), np.asarray(gravity), np.asarray(tau_d)
 
 
-def _tv(x):
-    return np.abs(np.diff(x, axis=0)).sum(axis=0)
-
-
-def _norm(x):
-    return np.sqrt((x * x).sum(axis=0))
-
-
 def bounds(t1: float = 30.0, dt: float = 1e-4, t_tail: float = 5.0) -> dict:
     """The lower bounds (module doc) per scenario and reading: `mse_floor` per scenario;
     per reading the exact-tracking TV and 2-norm on [t_tail, t1], and gravity's over [0, t1]."""
-    from .. import scenarios
+    from .. import metrics, scenarios
 
     out = {"t1": t1, "dt": dt, "t_tail": t_tail, "mse_floor": {}, "readings": []}
     for name in sorted(set(TABLES.values())):
@@ -85,10 +77,10 @@ def bounds(t1: float = 30.0, dt: float = 1e-4, t_tail: float = 5.0) -> dict:
         ts, tau, gravity, tau_d = along_reference(scn, friction=reading["friction"])
         applied = (tau - tau_d)[ts >= t_tail - 1e-12]
         out["readings"].append(dict(reading, samples=len(ts),
-                                    tv_tail=_tv(applied).tolist(),
-                                    norm_tail=_norm(applied).tolist(),
-                                    gravity_tv=_tv(gravity).tolist(),
-                                    gravity_norm=_norm(gravity).tolist()))
+                                    tv_tail=np.asarray(metrics.total_variation(ts, applied)).tolist(),
+                                    norm_tail=np.asarray(metrics.input_2norm(ts, applied)).tolist(),
+                                    gravity_tv=np.asarray(metrics.total_variation(ts, gravity)).tolist(),
+                                    gravity_norm=np.asarray(metrics.input_2norm(ts, gravity)).tolist()))
     return out
 
 

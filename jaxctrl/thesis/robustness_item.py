@@ -30,7 +30,7 @@ def tail_errors(controller: str, scenario: str, levels, n_draws: int, t1: float,
     import jax
     import jax.numpy as jnp
 
-    from .. import controllers, scenarios
+    from .. import controllers, metrics, scenarios
     from ..disturbances import perturb_parameters
     from ..simulate import simulate
 
@@ -45,8 +45,7 @@ def tail_errors(controller: str, scenario: str, levels, n_draws: int, t1: float,
 
     def one(s):
         traj = simulate(s, ctrl, save_every=10)
-        e = traj.error[int(0.8 * traj.error.shape[0]):]
-        rms = jnp.sqrt(jnp.max(jnp.mean(e * e, axis=0)))
+        rms = jnp.max(metrics.tail_rms(traj.ts, traj.error))
         return jnp.where(traj.status == 0, rms, jnp.nan)
 
     out = np.asarray(jax.jit(jax.vmap(one))(stacked))

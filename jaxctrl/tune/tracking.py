@@ -14,6 +14,8 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from .. import metrics
+
 TRACKS = 1e-2
 TAIL = 0.2
 
@@ -25,8 +27,7 @@ def trajectory_tracking(traj) -> dict:
     if int(traj.status) != 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(tau))):
         inf = [float("inf")] * e.shape[1]
         return dict(tail_rms=inf, peak_torque=inf, tracks=False)
-    tail = e[int((1.0 - TAIL) * len(e)):]
-    rms = np.sqrt(np.mean(tail**2, axis=0))
+    rms = np.asarray(metrics.tail_rms(traj.ts, e, TAIL))
     return dict(tail_rms=rms.tolist(), peak_torque=np.abs(tau).max(axis=0).tolist(),
                 tracks=bool(np.all(rms < TRACKS)))
 
