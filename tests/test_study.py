@@ -11,21 +11,24 @@ def _row(**kw):
     return {**base, **kw}
 
 
-def test_orderings_report_what_holds_and_what_does_not():
+def test_orderings_are_the_claim_tables_verdicts_on_the_study_rows():
     rows = [_row(controller=c, tuner=t, cost=k, best_cost=j)
-            for (c, t, k, j) in [("pid", "nelder_mead", "iate", 3.0), ("pid", "nelder_mead", "ise", 2.0),
-                                 ("pid", "nelder_mead", "iste", 1.0), ("pid", "ga", "iate", 2.5),
-                                 ("pid", "ga", "ise", 1.5), ("pid", "ga", "iste", 1.2),
-                                 ("pid", "pso", "iate", 2.0), ("pid", "pso", "ise", 2.5),
-                                 ("pid", "pso", "iste", 0.5)]]
+            for c in ("pd", "pid")
+            for (t, k, j) in [("nelder_mead", "iate", 3.0), ("nelder_mead", "ise", 2.0),
+                              ("nelder_mead", "iste", 1.0), ("ga", "iate", 2.5), ("ga", "ise", 1.5),
+                              ("ga", "iste", 1.2), ("pso", "iate", 2.0), ("pso", "ise", 2.5),
+                              ("pso", "iste", 0.5)]]
     levels = [_row(controller="bsmc", tuner="pso", cost="iste", percent=p, best_cost=j)
               for p, j in [(0.0, 1.0), (10.0, 2.0), (20.0, 1.5)]]
-    out = {o["claim"]: o["holds"] for o in study.orderings({"single_pd_pid": rows, "bsmc_levels": levels})}
-    assert out["single link PID / nelder_mead: J(ISTE) < J(ISE) < J(IATE)"] is True
-    assert out["single link PID / pso: J(ISTE) < J(ISE) < J(IATE)"] is False
-    assert out["single link PID IATE: GA and PSO <= Nelder-Mead"] is True
-    assert out["single link PID ISTE: GA and PSO <= Nelder-Mead"] is False  # GA 1.2 > NM 1.0
-    assert out["single link BSMC (Table 2.7.4): J grows with the disturbance level"] is False
+    out = {o["section"] + " " + o["claim"][:30]: o for o in
+           study.orderings({"single_pd_pid": rows, "bsmc_levels": levels})}
+    iste = [o for o in out.values() if o["claim"].startswith("The tracking of robot manipulator by considering ISTE")]
+    assert len(iste) == 1 and iste[0]["verdict"] == "holds"  # ISTE least in all 6 (controller, tuner)
+    ga = [o for o in out.values() if o["claim"].startswith("GA tuning algorithm provides")][0]
+    assert ga["verdict"] == "partly holds" and "4 of 6 pairs" in ga["evidence"]  # GA 1.2 > NM 1.0 on ISTE
+    # no claim of the tables not run
+    assert not any("2-DOF" in o["claim"] for o in out.values())
+    assert all(o["verdict"] in ("holds", "partly holds", "does not hold") for o in out.values())
 
 
 def test_study_validates_its_arguments():

@@ -325,7 +325,7 @@ def table(results, params, checked) -> str:
 def add_study_parser(sub):
     from ..thesis.study import TABLES
 
-    p = sub.add_parser("study", help="re-run the thesis's tuning tables and check its orderings")
+    p = sub.add_parser("study", help="re-run the thesis's tuning tables and judge its claims on them")
     p.add_argument("--tables", default=",".join(TABLES), metavar="A,B",
                    help=f"comma list of {', '.join(TABLES)} (default all)")
     p.add_argument("--budget", type=int, default=150, metavar="EVALS",

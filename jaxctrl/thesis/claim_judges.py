@@ -128,14 +128,21 @@ def pid_over_pd(results):
                           [f"{t} {k}" for t, k in keys], "study.single_pd_pid")
 
 
+def iste_least(j) -> tuple[bool, str]:
+    """(J(ISTE) < J(ISE) and J(ISTE) < J(IATE), the three as text); j {"iste", "ise", "iate"}."""
+    return (j["iste"] < j["ise"] and j["iste"] < j["iate"],
+            f"ISTE {_g(j['iste'])}, ISE {_g(j['ise'])}, IATE {_g(j['iate'])}")
+
+
 def _iste_minimum(rows, groups, item):
     flags, parts = [], []
     for label, match in groups:
         j = {k: _j(rows, cost=k, **match) for k in ("iate", "ise", "iste")}
         if None in j.values():
             continue
-        flags.append(j["iste"] < j["ise"] and j["iste"] < j["iate"])
-        parts.append(f"{label}: ISTE {_g(j['iste'])}, ISE {_g(j['ise'])}, IATE {_g(j['iate'])}")
+        least, text = iste_least(j)
+        flags.append(least)
+        parts.append(f"{label}: {text}")
     return _row(count_verdict(flags), f"{sum(flags)} of {len(flags)} (median seeds); "
                 + "; ".join(parts[:4]), item, _seeds(rows)) if flags else None
 
@@ -171,10 +178,16 @@ def bsmc_over_pid(results):
                           "study.single_levels, study.bsmc_levels")
 
 
+def trend_steps(js, rising: bool, tie: float = TIE) -> list[bool]:
+    """Each step of J along the levels: rising (above the last by more than `tie`, relative)
+    or not rising (at or below it within `tie`)."""
+    return [(b > a * (1 + tie)) if rising else (b <= a * (1 + tie)) for a, b in zip(js, js[1:])]
+
+
 def _trend(js, rising, item, label, seeds=SEEDS):
     if len(js) < 2:
         return None
-    steps = [(b > a * (1 + TIE)) if rising else (b <= a * (1 + TIE)) for a, b in zip(js, js[1:])]
+    steps = trend_steps(js, rising)
     return _row(count_verdict(steps), f"{label} (median seeds): " + " -> ".join(_g(j) for j in js),
                 item, seeds)
 

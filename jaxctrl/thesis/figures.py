@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -21,12 +22,18 @@ MAX_POINTS = 3000  # samples kept per trace: enough for the figures, small on di
 EXTRA = "jaxctrl extra (no thesis figure)"  # the label of a figure the thesis does not have
 
 
-def thesis_figures() -> dict:
-    """{"4.25": "MSE of link 1", ...}: the thesis's list of figures (number: caption)."""
+@functools.cache
+def _figure_list() -> tuple:
     import json
     from pathlib import Path
 
-    return json.loads((Path(__file__).with_name("thesis_figures.json")).read_text(encoding="utf-8"))
+    return tuple(json.loads((Path(__file__).with_name("thesis_figures.json")).read_text(encoding="utf-8")).items())
+
+
+def thesis_figures() -> dict:
+    """{"4.25": "MSE of link 1", ...}: the thesis's list of figures (number: caption); read
+    once, a fresh dict each call."""
+    return dict(_figure_list())
 
 
 def figure_numbers(label: str) -> list[str]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .claim_judges import _g, count_verdict, paired
+from .claim_judges import _g, count_verdict, iste_least, paired, trend_steps
 
 J_ROW = "objective function value (j)"
 # the single link's 10 % tables: (tuner, controller) -> table
@@ -46,10 +46,10 @@ def pid_over_pd(tables):
 def _iste_min(tables, tids):
     flags, parts = [], []
     for tid in tids:
-        j = _j(tables, tid)
-        flags.append(j["ISTE"] < j["ISE"] and j["ISTE"] < j["IATE"])
-        if not flags[-1]:
-            parts.append(f"fails {tid}: ISTE {_g(j['ISTE'])}, ISE {_g(j['ISE'])}, IATE {_g(j['IATE'])}")
+        least, text = iste_least({k.lower(): v for k, v in _j(tables, tid).items()})
+        flags.append(least)
+        if not least:
+            parts.append(f"fails {tid}: {text}")
     return dict(verdict=count_verdict(flags), evidence=f"{sum(flags)} of {len(flags)} tables"
                 + "".join(f"; {p}" for p in parts))
 
@@ -78,13 +78,13 @@ def bsmc_over_pid(tables):
 def pid_rejection_decreases(tables):
     # GA, ISTE over 0, 10, ..., 50 % (Tables 2.3.5, 2.3.4, 2.3.6-2.3.9)
     js = [_j(tables, tid)["ISTE"] for tid in ("2.3.5", "2.3.4", "2.3.6", "2.3.7", "2.3.8", "2.3.9")]
-    steps = [b > a for a, b in zip(js, js[1:])]
+    steps = trend_steps(js, rising=True, tie=0.0)
     return dict(verdict=count_verdict(steps), evidence="GA ISTE J at 0..50 %: " + " -> ".join(map(_g, js)))
 
 
 def bsmc_rejection_improves(tables):
     js = [j for _, j in sorted(_level_j(tables, "2.7.4").items())]
-    steps = [b <= a for a, b in zip(js, js[1:])]
+    steps = trend_steps(js, rising=False, tie=0.0)
     return dict(verdict=count_verdict(steps), evidence="BSMC J at 0..50 %: " + " -> ".join(map(_g, js)))
 
 

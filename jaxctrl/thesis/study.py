@@ -14,9 +14,8 @@
 | three_link_smc | 3.5.2-3.5.4          | SMC, SMCB, PIDSMCB (ISTE, PSO) at 5, 7.5, 10 %, 3-DOF arm |
 | scheduling    | 2.6.1, 3.3.1, 3.4.6, 3.5.5 | the gain-scheduling data sets (`jaxctrl.schedule`) at the study's budget: ANFIS training error per MF type, PSO / NN / ANFIS J at the test levels |
 
-and checks the orderings the thesis claims (`orderings`): ISTE gives the smallest objective
-value, then ISE, then IATE; GA and PSO reach a cost <= Nelder-Mead's; PID <= PD; PIDSMCB <= PID;
-the BSMC cost grows with the disturbance level. Gains are shared by all joints (one value per
+and judges the thesis's claims on them (`orderings`: the claim table's rules, `claim_catalogue`,
+on these rows: ISTE least of the criteria, GA and PSO over Nelder-Mead, PID over PD, ...). Gains are shared by all joints (one value per
 gain) to keep the search small; budgets are a fraction of the thesis's. Absolute J values are
 not comparable (the thesis's horizons, references and single-link torque scale are not given,
 readings 10-12, docs/thesis-readings.md); the orderings are.
@@ -209,64 +208,15 @@ def _find(rows, **match):
     return [r for r in rows if all(r.get(k) == v for k, v in match.items())]
 
 
-TIE = 1e-3  # a <= b holds when a <= b (1 + TIE): equal optima found to 0.1 % are ties
-
-
-def _le(a, b):
-    return a <= b * (1 + TIE)
-
-
 def orderings(results: dict) -> list[dict]:
-    """The thesis's ordering claims, each with `holds` (True/False) and the numbers.
+    """The thesis's claims these tables bear on, judged by the claim table's rules
+    (`claim_catalogue`, `claim_judges`): one dict(claim (the quoted sentence), section, verdict,
+    evidence) per claim whose tables were run."""
+    from .claims import claims
 
-    "<=" claims count ties within 0.1 % (`TIE`) as holding; "<" claims are strict."""
-    out = []
-
-    def claim(text, holds, detail):
-        out.append(dict(claim=text, holds=bool(holds), detail=detail))
-
-    rows = results.get("single_pd_pid", [])
-    for ctrl in ("pd", "pid"):
-        for tuner in ("nelder_mead", "ga", "pso"):
-            j = {r["cost"]: r["best_cost"] for r in _find(rows, controller=ctrl, tuner=tuner)}
-            if len(j) == 3:
-                claim(f"single link {ctrl.upper()} / {tuner}: J(ISTE) < J(ISE) < J(IATE)",
-                      j["iste"] < j["ise"] < j["iate"], j)
-        for cost in CRITERIA:
-            j = {r["tuner"]: r["best_cost"] for r in _find(rows, controller=ctrl, cost=cost)}
-            if len(j) == 3:
-                claim(f"single link {ctrl.upper()} {cost.upper()}: GA and PSO <= Nelder-Mead",
-                      _le(j["ga"], j["nelder_mead"]) and _le(j["pso"], j["nelder_mead"]), j)
-    for tuner in ("nelder_mead", "ga", "pso"):
-        for cost in CRITERIA:
-            pd = _find(rows, controller="pd", tuner=tuner, cost=cost)
-            pid = _find(rows, controller="pid", tuner=tuner, cost=cost)
-            if pd and pid:
-                claim(f"single link {tuner} {cost.upper()}: PID <= PD",
-                      _le(pid[0]["best_cost"], pd[0]["best_cost"]),
-                      {"pd": pd[0]["best_cost"], "pid": pid[0]["best_cost"]})
-    rows = results.get("two_link_pid", [])
-    j = {r["cost"]: r["best_cost"] for r in rows}
-    if len(j) == 3:
-        claim("2-DOF PID (PSO): J(ISTE) < J(ISE) < J(IATE)", j["iste"] < j["ise"] < j["iate"], j)
-    rows = results.get("two_link_smc", [])
-    j = {r["controller"]: r["best_cost"] for r in rows}
-    if "pid" in j and "pidsmcb" in j:
-        claim("2-DOF ISTE (PSO): PIDSMCB <= PID", _le(j["pidsmcb"], j["pid"]), j)
-    if {"smc", "smcb", "pidsmcb"} <= set(j):
-        claim("2-DOF ISTE (PSO): PIDSMCB <= SMCB <= SMC (the thesis's J order, Tables 3.4.3-5)",
-              _le(j["pidsmcb"], j["smcb"]) and _le(j["smcb"], j["smc"]), j)
-    rows = results.get("two_link_tuners", [])
-    j = {r["tuner"]: r["best_cost"] for r in rows}
-    if len(j) == 3:
-        claim("2-DOF PIDSMCB ISTE: GA and PSO <= Nelder-Mead",
-              _le(j["ga"], j["nelder_mead"]) and _le(j["pso"], j["nelder_mead"]), j)
-    rows = results.get("bsmc_levels", [])
-    if rows:
-        costs = [r["best_cost"] for r in sorted(rows, key=lambda r: r["percent"])]
-        claim("single link BSMC (Table 2.7.4): J grows with the disturbance level",
-              all(_le(a, b) for a, b in zip(costs, costs[1:])), costs)
-    return out
+    wrapped = {f"study.{table}": {"rows": rows} for table, rows in results.items() if table != "orderings"}
+    return [dict(claim=c["quote"], section=c["section"], verdict=c["verdict"], evidence=c["evidence"])
+            for c in claims(wrapped) if c["verdict"] != "not run" and c["item"].startswith("study.")]
 
 
 def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, progress=None,
@@ -316,14 +266,9 @@ def format_tables(results: dict) -> str:
             pct = "10" if r["percent"] is None else f"{r['percent']:g}"
             lines.append(f"| {r['controller']} | {r['cost'].upper()} | {r['tuner']} | {pct} | "
                          f"{r['best_cost']:.4g} | {thesis} | {r['thesis_table']} | {gains} |")
-    lines += ["", "### orderings claimed by the thesis", ""]
+    lines += ["", "### the thesis's claims on these tables (the claim table's rules)", ""]
     for o in results.get("orderings", []):
-        detail = o["detail"]
-        if isinstance(detail, dict):
-            detail = ", ".join(f"{k}={v:.4g}" for k, v in detail.items())
-        else:
-            detail = ", ".join(f"{v:.4g}" for v in detail)
-        lines.append(f"- [{'holds' if o['holds'] else 'does not hold'}] {o['claim']}: {detail}")
+        lines.append(f"- [{o['verdict']}] {o['section']}: {o['claim']} ({o['evidence']})")
     return "\n".join(lines)
 
 
