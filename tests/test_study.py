@@ -48,6 +48,7 @@ def test_a_tuning_over_seeds_reports_every_seed_and_the_median():
     # seed 0 of the batch is the single run of seed 0 (both from seed 0's random start)
     assert three["best_costs"][0] == pytest.approx(one["best_cost"], rel=1e-9)
     assert len(set(three["best_costs"])) == 3
+    assert three["n_evals"] == one["n_evals"] == 15  # evaluations per seed, whatever the seeds
 
 
 @pytest.mark.slow

@@ -80,7 +80,7 @@ def _law_run(law, scenario, mode):
         trajs.append(traj)
     median = int(np.argsort([r["J_test"] for r in pretrained])[(len(seeds) - 1) // 2])
     return dict(law=law, scenario=scenario, seeds=seeds, from_zero=from_zero, pretrained=pretrained,
-                tuned_costs=[float(c) for c in rep.best_costs], n_evals=int(rep.n_evals // len(seeds)),
+                tuned_costs=[float(c) for c in rep.best_costs], n_evals=int(rep.n_evals),  # per seed
                 t_train=t_train, t_test=t_test), {f"{law} W(0) = 0": zero_traj,
                                                    f"{law} pre-trained (median seed)": trajs[median]}
 

@@ -84,7 +84,7 @@ def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent
                           start="random", share_compiled=True)
         costs = [float(c) for c in rep.best_costs]
         params_of = [obj.named(t) for t in rep.best_thetas]
-        wall, compile_s, n_evals = rep.wall_s, rep.compile_s, rep.n_evals // len(seeds)
+        wall, compile_s, n_evals = rep.wall_s, rep.compile_s, rep.n_evals  # per seed
     median = int(np.argsort(np.where(np.isnan(costs), np.inf, costs))[(len(seeds) - 1) // 2])
     return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
                 percent=percent, best_cost=costs[median], best_params=params_of[median],
