@@ -10,6 +10,9 @@ nav:
   - Command line: cli.md
   - Performance: performance.md
   - Readings of the thesis: thesis-readings.md
+  - The thesis re-run (full):
+      - Claims and verdicts: reproduction/claims.md
+      - Report (every table and figure): reproduction/report.md
   - API reference:
       - Simulation: api/simulate.md
       - Plants: api/plants.md

@@ -59,7 +59,7 @@ def _printed_format(result, mode):
 
 
 PRINTED_LAWS = Item("printed_laws", 4, "the printed observer-based laws against jaxctrl's",
-                    (), _printed_run, _printed_format, (35.0, 300.0))
+                    (), _printed_run, _printed_format, (35.0, 150.0))
 
 
 # --- the terminal laws' reaching times against (5.18), (5.77), (5.135) -------------------------
@@ -115,7 +115,7 @@ def _reaching_format(result, mode):
 
 
 REACHING = Item("reaching_times", 5, "reaching times of the terminal laws against (5.18), "
-                "(5.77), (5.135)", (), _reaching_run, _reaching_format, (11.0, 30.0))
+                "(5.77), (5.135)", (), _reaching_run, _reaching_format, (11.0, 20.0))
 
 
 # --- "NN variants reduce chattering and effort", tested fairly ---------------------------------
@@ -170,7 +170,7 @@ def _chatter_format(result, mode):
 
 
 CHATTERING = Item("chattering", 4, "the NN variants' chattering and effort, tuned on the same "
-                  "multi-objective cost", (), _chatter_run, _chatter_format, (25.0, 600.0))
+                  "multi-objective cost", (), _chatter_run, _chatter_format, (25.0, 360.0))
 
 
 # --- §4.8.2: the laboratory arm --------------------------------------------------------------
@@ -199,7 +199,7 @@ def _lab_format(result, mode):
 
 
 LAB = Item("lab_arm", 4, "§4.8.2: the laboratory arm with a digital implementation", (),
-           _lab_run, _lab_format, (29.0, 90.0), figure_labels=("Figs 4.32-4.36",))
+           _lab_run, _lab_format, (29.0, 50.0), figure_labels=("Figs 4.32-4.36",))
 
 
 # --- input data: Table 4.8.1 -----------------------------------------------------------------

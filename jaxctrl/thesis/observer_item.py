@@ -52,4 +52,4 @@ def format_result(result, mode) -> str:
 
 OBSERVER_CONVERGENCE = Item("observer.convergence", 4, "the NN observer's estimation errors "
                             "q~ and p~ over time, (4.92)-(4.93)", (), run, format_result,
-                            (19.0, 120.0), figure_labels=(figures.EXTRA,))
+                            (19.0, 50.0), figure_labels=(figures.EXTRA,))

@@ -21,8 +21,9 @@ from .items import Item, _fig, _figure_lines, jsonable
 
 LAWS = {"nnaosmc": "otdirm_ch4_smc", "nnaobsmc": "otdirm_ch4", "nnaotsmc": "otdirm_ch5"}
 BOUND = 10.0  # |W|, |W_o| per element: the from-zero runs reach about 2 per element in 2 s
-# (particles, iterations, training horizon [s], test horizon [s]) per mode
-BUDGETS = {"full": (16, 15, 1.0, 3.0), "quick": (8, 3, 0.3, 0.6), "tiny": (4, 1, 0.1, 0.2)}
+# (particles, iterations, training horizon [s], test horizon [s], laws) per mode: the quick
+# preview runs the first law only (each law is a compilation of its own)
+BUDGETS = {"full": (16, 15, 1.0, 3.0, 3), "quick": (8, 3, 0.3, 0.6, 1), "tiny": (4, 1, 0.1, 0.2, 3)}
 
 
 def _with_weights(controller, w, w_o):
@@ -46,7 +47,7 @@ def _law_run(law, scenario, mode):
     from ..tune.parallel import run_repeats
     from ..tune.pso import PSO
 
-    particles, iters, t_train, t_test = BUDGETS.get(mode.name, BUDGETS["quick"])
+    particles, iters, t_train, t_test, _ = BUDGETS.get(mode.name, BUDGETS["quick"])
     train = scenarios.make(scenario, t1=t_train)
     base = controllers.make(law, train.plant)
     m, m_o, n = base.controller.network.n_neurons, base.observer.network.n_neurons, train.n_dof
@@ -87,7 +88,8 @@ def _law_run(law, scenario, mode):
 
 def run(mode, out):
     rows, figs = [], []
-    for law, scenario in LAWS.items():
+    n_laws = BUDGETS.get(mode.name, BUDGETS["quick"])[4]
+    for law, scenario in list(LAWS.items())[:n_laws]:
         row, traces = _law_run(law, scenario, mode)
         rows.append(row)
         path = _fig(out, f"offline_weights_{law}")
@@ -124,4 +126,4 @@ def format_result(result, mode) -> str:
 
 OFFLINE_WEIGHTS = Item("weights.offline", 4, "the NN observer's and approximator's initial weights "
                        "pre-trained off-line by PSO, against on-line from zero (the abstract)", (),
-                       run, format_result, (40.0, 500.0), figure_labels=(figures.EXTRA,) * 3)
+                       run, format_result, (30.0, 840.0), figure_labels=(figures.EXTRA,) * 3)

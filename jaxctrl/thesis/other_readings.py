@@ -114,7 +114,7 @@ def _ch3_format(result, mode):
 
 
 CH3_DISTURBANCE = Item("readings.ch3_disturbance", 3, "Ch 3's level-independent J under three "
-                       "readings of the disturbance", (), _ch3_run, _ch3_format, (11.0, 40.0))
+                       "readings of the disturbance", (), _ch3_run, _ch3_format, (11.0, 20.0))
 
 
 # --- Ch 4-5: which reading, if any, reaches the printed magnitudes ---------------------------
@@ -195,4 +195,4 @@ def _ch45_format(result, mode):
 
 
 CH45_PRINTED = Item("readings.ch45_printed", 4, "Ch 4-5's printed MSE, TV and 2-norm under other "
-                    "readings of the set-up and of the MSE", (), _ch45_run, _ch45_format, (24.0, 400.0))
+                    "readings of the set-up and of the MSE", (), _ch45_run, _ch45_format, (24.0, 130.0))

@@ -168,4 +168,4 @@ def item():
     from .items import Item
 
     return Item("bounds.printed", 4, "the printed Ch 4-5 MSE, TV and 2-norm against what the "
-                "stated set-up allows (lower bounds)", (), run, format_result, (5.0, 8.0))
+                "stated set-up allows (lower bounds)", (), run, format_result, (5.0, 10.0))

@@ -83,4 +83,4 @@ def format_result(result, mode) -> str:
 
 ROBUSTNESS = Item("robustness.adaptive", 3, "the adaptive laws' robustness to parameter "
                   "variation and disturbance (ABSMC, ANFIS-APIDSMCB)", (), run, format_result,
-                  (10.0, 120.0))
+                  (10.0, 20.0))
