@@ -19,6 +19,7 @@ def law():
     return scn, controllers.make("nnaobsmc", scn.plant)
 
 
+@pytest.mark.slow  # three rollouts' compiles; the shape checks below stay in the default suite
 def test_initial_weights_are_the_weights_state_starts_from(law):
     scn, base = law
     m, n = base.controller.network.n_neurons, scn.n_dof
@@ -45,6 +46,7 @@ def test_initial_weights_of_the_wrong_shape_are_refused(law):
         wrong.init(scn)
 
 
+@pytest.mark.slow  # an objective's and a rollout's compiles
 def test_the_weights_are_tuned_through_selectors_as_the_rollout_sees_them(law):
     scn, base = law
     m, n = base.controller.network.n_neurons, scn.n_dof

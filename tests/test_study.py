@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from jaxctrl.thesis import study
+from jaxctrl.thesis import claims, study
 
 
 def _row(**kw):
@@ -21,7 +21,7 @@ def test_orderings_are_the_claim_tables_verdicts_on_the_study_rows():
     levels = [_row(controller="bsmc", tuner="pso", cost="iste", percent=p, best_cost=j)
               for p, j in [(0.0, 1.0), (10.0, 2.0), (20.0, 1.5)]]
     out = {o["section"] + " " + o["claim"][:30]: o for o in
-           study.orderings({"single_pd_pid": rows, "bsmc_levels": levels})}
+           claims.study_verdicts({"single_pd_pid": rows, "bsmc_levels": levels})}
     iste = [o for o in out.values() if o["claim"].startswith("The tracking of robot manipulator by considering ISTE")]
     assert len(iste) == 1 and iste[0]["verdict"] == "holds"  # ISTE least in all 6 (controller, tuner)
     ga = [o for o in out.values() if o["claim"].startswith("GA tuning algorithm provides")][0]
@@ -40,6 +40,7 @@ def test_study_validates_its_arguments():
         study.run_study(seeds=0)
 
 
+@pytest.mark.slow  # ~45 s of compiles; run_repeats' seeds are tested in test_tune_repeats
 def test_a_tuning_over_seeds_reports_every_seed_and_the_median():
     one = study._tune("three_link_ch3", "pid", "iste", "pso", 15, 0.3, 0)
     three = study._tune("three_link_ch3", "pid", "iste", "pso", 15, 0.3, (0, 1, 2))
@@ -54,8 +55,9 @@ def test_a_tuning_over_seeds_reports_every_seed_and_the_median():
 @pytest.mark.slow
 def test_reduced_study_runs_and_prints_beside_the_thesis():
     res = study.run_study(budget=15, t1=1.2, tables=("two_link_pid",))
-    assert len(res["two_link_pid"]) == 6 and res["orderings"]  # 5 % (3.4.1) and 10 % (3.4.2)
-    text = study.format_tables(res)
+    assert len(res["two_link_pid"]) == 6  # 5 % (3.4.1) and 10 % (3.4.2)
+    text = study.format_tables(res, claims.study_verdicts(res))
+    assert "§3.6: Simulation results show that the ISTE" in text  # the Ch 3 ISTE claim, judged
     assert "3.4.1" in text and "3.4.2" in text and "0.5506" in text  # the thesis's IATE J beside ours
 
 

@@ -357,7 +357,9 @@ def cmd_study(args, usage_error) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps(results, indent=1, default=float))
-    text = study.format_tables(results)
+    from ..thesis.claims import study_verdicts
+
+    text = study.format_tables(results, study_verdicts(results))
     (out / "study.md").write_text(text + "\n")
     from ..tabular import study_records, write_csv
 

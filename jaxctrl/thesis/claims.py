@@ -46,6 +46,15 @@ def claims_json(rows) -> list[dict]:
             for r in rows if r["kind"] == "thesis" and r["verdict"] in VERDICTS]
 
 
+def study_verdicts(results: dict) -> list[dict]:
+    """The thesis's claims a `study.run_study` result bears on ({table: rows}), judged by the
+    claim table's rules: one dict(claim (the quoted sentence), section, verdict, evidence) per
+    claim whose tables were run."""
+    wrapped = {f"study.{table}": {"rows": rows} for table, rows in results.items()}
+    return [dict(claim=c["quote"], section=c["section"], verdict=c["verdict"], evidence=c["evidence"])
+            for c in claims(wrapped) if c["verdict"] != "not run" and c["item"].startswith("study.")]
+
+
 def format_claims(rows, command: str) -> str:
     judged = [r for r in rows if r["verdict"] != "not run"]
     if not any(r["verdict"] in VERDICTS[:3] for r in judged):

@@ -143,7 +143,7 @@ def _study_item(key, chapter, title, tids, seconds):
         budget = mode.schedule_budget if key == "scheduling" else mode.study_budget
         t1 = mode.schedule_t1 if key == "scheduling" else mode.study_t1
         res = study.run_study(budget, t1, (key,), seed=0, seeds=mode.seeds)
-        result = jsonable({"rows": res[key], "orderings": res["orderings"]})
+        result = jsonable({"rows": res[key]})
         if key == "scheduling":
             path = _fig(out, "anova_scheduling")
             figures.anova_boxes(_anova_panels(result["rows"]), out / path,

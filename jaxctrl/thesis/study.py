@@ -14,11 +14,11 @@
 | three_link_smc | 3.5.2-3.5.4          | SMC, SMCB, PIDSMCB (ISTE, PSO) at 5, 7.5, 10 %, 3-DOF arm |
 | scheduling    | 2.6.1, 3.3.1, 3.4.6, 3.5.5 | the gain-scheduling data sets (`jaxctrl.schedule`) at the study's budget: ANFIS training error per MF type, PSO / NN / ANFIS J at the test levels |
 
-and judges the thesis's claims on them (`orderings`: the claim table's rules, `claim_catalogue`,
-on these rows: ISTE least of the criteria, GA and PSO over Nelder-Mead, PID over PD, ...). Gains are shared by all joints (one value per
+whose rows the claim table judges (`claims.study_verdicts`: ISTE least of the criteria, GA and
+PSO over Nelder-Mead, PID over PD, ...). Gains are shared by all joints (one value per
 gain) to keep the search small; budgets are a fraction of the thesis's. Absolute J values are
 not comparable (the thesis's horizons, references and single-link torque scale are not given,
-readings 10-12, docs/thesis-readings.md); the orderings are.
+readings 10-12, docs/thesis-readings.md); the claims' comparisons are.
 """
 
 from __future__ import annotations
@@ -208,21 +208,10 @@ def _find(rows, **match):
     return [r for r in rows if all(r.get(k) == v for k, v in match.items())]
 
 
-def orderings(results: dict) -> list[dict]:
-    """The thesis's claims these tables bear on, judged by the claim table's rules
-    (`claim_catalogue`, `claim_judges`): one dict(claim (the quoted sentence), section, verdict,
-    evidence) per claim whose tables were run."""
-    from .claims import claims
-
-    wrapped = {f"study.{table}": {"rows": rows} for table, rows in results.items() if table != "orderings"}
-    return [dict(claim=c["quote"], section=c["section"], verdict=c["verdict"], evidence=c["evidence"])
-            for c in claims(wrapped) if c["verdict"] != "not run" and c["item"].startswith("study.")]
-
-
 def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, progress=None,
               seeds: int = 1) -> dict:
     """Re-tune the thesis's tables (see module doc) with `seeds` seeds from `seed` on, each
-    from a random point of the box; returns {table: rows, "orderings": [...]}."""
+    from a random point of the box; returns {table: rows}."""
     unknown = [t for t in tables if t not in TABLES]
     if unknown:
         raise ValueError(f"study: unknown table(s) {unknown}; valid tables are {list(TABLES)}")
@@ -238,7 +227,6 @@ def run_study(budget: int = 150, t1: float = 2.0, tables=TABLES, seed: int = 0, 
         results[table] = _rows(table, budget, t1, tuple(range(seed, seed + seeds)))
         if progress:
             progress(table, time.perf_counter() - start)
-    results["orderings"] = orderings(results)
     return results
 
 
@@ -249,7 +237,9 @@ def to_pandas(results: dict):
     return frame(study_records(results), "study.to_pandas")
 
 
-def format_tables(results: dict) -> str:
+def format_tables(results: dict, verdicts=()) -> str:
+    """The tables beside the printed ones, then `verdicts` (`claims.study_verdicts(results)`:
+    the thesis's claims on these tables)."""
     lines = []
     for table, rows in results.items():
         if table == "orderings":
@@ -267,7 +257,7 @@ def format_tables(results: dict) -> str:
             lines.append(f"| {r['controller']} | {r['cost'].upper()} | {r['tuner']} | {pct} | "
                          f"{r['best_cost']:.4g} | {thesis} | {r['thesis_table']} | {gains} |")
     lines += ["", "### the thesis's claims on these tables (the claim table's rules)", ""]
-    for o in results.get("orderings", []):
+    for o in verdicts:
         lines.append(f"- [{o['verdict']}] {o['section']}: {o['claim']} ({o['evidence']})")
     return "\n".join(lines)
 
