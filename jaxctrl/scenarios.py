@@ -33,7 +33,9 @@ encoder quantisation, position noise, torque saturation) on any scenario, e.g. Â
 laboratory arm before it is built: `make("two_link_lab", sample_rate=1000.0,
 quantisation=jaxctrl.digital.RMCS_220X_RESOLUTION, torque_limit=2.0, noise=1e-4, noise_seed=0)`
 (Hz; rad per count; N m; rad standard deviation). Each is off (None) by default; the sample
-period must be a whole number of steps dt. A servo's speed limit, `speed_limit=` rad/s (a
+period must be a whole number of steps dt. `torque_limit` alone is no digital loop but the
+actuators' saturation on the continuous one (`jaxctrl.saturation`: the torque clipped at every
+solver stage, any solver); `joint_tracking` saturates so at the URDF's effort limits. A servo's speed limit, `speed_limit=` rad/s (a
 scalar or one per joint; the RMCS-220X's 10 RPM is `jaxctrl.speed_limit.RPM * 10`), holds a
 rigid arm's joints at that speed (`jaxctrl.speed_limit`; fixed-step rollouts only).
 
@@ -79,6 +81,13 @@ class Sampling(eqx.Module):
     torque_limit: Optional[Array] = None  # N m, per joint or shared
     noise: Optional[Array] = None  # standard deviation of the position noise, rad
     key: Optional[Array] = None  # the noise's PRNG key (raw, jax.random.PRNGKey)
+
+    @property
+    def saturation_only(self) -> bool:
+        """True when the torque limit is the only effect: the actuator's saturation on the
+        continuous loop (`jaxctrl.saturation`), not a digital loop."""
+        return (self.torque_limit is not None and self.sample_rate is None
+                and self.quantisation is None and self.noise is None)
 
     def period_steps(self, dt: float, owner: str = "scenario") -> int:
         """Steps of size dt per sample (the sample period must be a whole number of steps)."""

@@ -53,6 +53,7 @@ from ._validation import check_choice, check_positive, is_concrete
 from .fast_paths.entries import EntryLayout
 from .controllers import AbstractController, Measurement
 from .digital import Digital
+from .saturation import Saturated
 from .plants import AbstractManipulator
 from .plants._base import mass_matrix_is_bad, mass_matrix_message, same_module
 from .scenarios import Scenario
@@ -369,7 +370,9 @@ def simulate(
         raise ValueError("simulate: a scenario with a speed_limit needs a fixed-step solver with "
                          f"engine='scan' (the speed is clipped after every step), got "
                          f"solver={solver!r}, engine={engine!r}")
-    if scenario.sampling is not None:
+    if scenario.sampling is not None and scenario.sampling.saturation_only:
+        controller = Saturated(controller, scenario.sampling.torque_limit)  # the actuator's limit
+    elif scenario.sampling is not None:
         if not _scanned(solver, stepsize_controller, engine):
             raise ValueError("simulate: a scenario with sampling (sample_rate, quantisation, "
                              "torque_limit, noise) needs a fixed-step solver with engine='scan', "

@@ -127,6 +127,18 @@ def test_shipped_records_hold_their_stated_torque_limit_and_name_their_box_corne
             assert rec["within_torque_limit"] == within, (name, plant)
             # the set-up's torque limit holds, or the record says why no law of its box does
             assert within or "does not track" in rec.get("torque_limit_note", ""), (name, plant)
+            # and how the law does with its actuators saturating at the limit
+            assert within == ("when_saturated" not in rec), (name, plant)
+
+
+def test_the_3dof_sliding_defaults_track_with_their_actuators_saturated():
+    """Their peak exceeds the limit only in the first 0.19 s (the reference starts moving, the
+    arm at rest): clipped at the limit, they still track, as the records say."""
+    rec = _tuned.load()["smc"]["three_link_planar"]
+    again = thesis_defaults.saturated_tracking("three_link_ch3", "smc", **rec["gains"])
+    np.testing.assert_allclose(again["tail_rms"], rec["when_saturated"]["tail_rms"], rtol=1e-6)
+    assert again["tracks"] and 0.0 < again["last_at_limit_s"] < 0.5
+    assert rec["when_saturated"] == _tuned.load()["smcb"]["three_link_planar"]["when_saturated"]
 
 
 def test_box_corners_name_the_gains_on_a_bound():

@@ -174,3 +174,26 @@ def test_saved_reads_the_selected_items_of_a_finished_run(tmp_path):
     assert got["mode_object"] is items.FULL
     verdicts = {c["id"]: c["verdict"] for c in got["claims"]}
     assert verdicts["weights_offline_pso"] == "holds" and verdicts["ga_over_fminsearch"] == "not run"
+
+
+def test_scheduling_judges_count_every_seed():
+    from jaxctrl.thesis import claim_judges
+
+    def training(seed, mf, rmse):
+        return dict(kind="training", seed=seed, table="2.6.1", data_set="chapter2", mf=mf,
+                    rmse={"Kp": rmse})
+
+    # seed 0: gauss2mf least; seed 1: gaussmf least -> one of two flags, "partly holds"
+    rows = [training(0, "gauss2mf", 0.1), training(0, "gaussmf", 0.2),
+            training(1, "gauss2mf", 0.3), training(1, "gaussmf", 0.2)]
+    row = claim_judges.gauss2mf_least_error({"study.scheduling": {"rows": rows}})
+    assert row["seeds"] == 2 and row["verdict"] == "partly holds"
+    assert "gauss2mf 1/2" in row["evidence"] and "gaussmf 1/2" in row["evidence"]
+    # ANFIS better at every (seed, level) pair, 8 pairs -> the Wilcoxon test applies
+    comp = [dict(kind="comparison", seed=s, table="3.4.6", level=float(l), J_pso=1.0,
+                 J_NN=2.0 + l, J_ANFIS=1.0 + 0.1 * l) for s in (0, 1) for l in range(4)]
+    row = claim_judges.anfis_over_nn({"study.scheduling": {"rows": comp}})
+    assert row["seeds"] == 2 and row["verdict"] == "holds" and "8 of 8 pairs" in row["evidence"]
+    comp[0]["J_ANFIS"] = 10.0  # one seed's level lost
+    row = claim_judges.anfis_over_nn({"study.scheduling": {"rows": comp}})
+    assert row["verdict"] == "partly holds" and "seed 0" in row["evidence"]

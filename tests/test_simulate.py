@@ -1,3 +1,4 @@
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -25,8 +26,9 @@ def pid(smooth_scenario):
     return jaxctrl.controllers.make("pid", smooth_scenario.plant)
 
 
-def _numpy_closed_loop(t, y, Kp, Ki, Kd):
-    """Independent NumPy closed loop: the (3.24) arm, computed-torque PID, DIST."""
+def _numpy_closed_loop(t, y, Kp, Ki, Kd, limit=np.inf):
+    """Independent NumPy closed loop: the (3.24) arm, computed-torque PID clipped to +-limit
+    (the actuator's saturation), DIST."""
     m1 = m2 = 10.0; L1 = L2 = 0.5; g = 9.8
     q, qd, z = y[0:2], y[2:4], y[4:6]
     def model(q, qd):
@@ -44,15 +46,15 @@ def _numpy_closed_loop(t, y, Kp, Ki, Kd):
     qddr = np.array([-np.sin(t), -np.cos(t)])
     D, cor, G = model(q, qd)
     e, ed = qr - q, qdr - qd
-    tau = D @ (qddr + Kp * e + Ki * z + Kd * ed) + cor + G
+    tau = np.clip(D @ (qddr + Kp * e + Ki * z + Kd * ed) + cor + G, -limit, limit)
     tau_d = np.array([100.0, 50.0]) * np.sin(5 * t)
     qdd = np.linalg.solve(D, tau + tau_d - cor - G)
     return np.concatenate([qd, qdd, e])
 
 
-def _scipy_reference(scn, ctrl, ts):
+def _scipy_reference(scn, ctrl, ts, limit=np.inf):
     y0 = np.concatenate([np.asarray(scn.q0), np.asarray(scn.qd0), np.zeros(2)])
-    args = tuple(np.asarray(x) for x in (ctrl.Kp, ctrl.Ki, ctrl.Kd))
+    args = (*(np.asarray(x) for x in (ctrl.Kp, ctrl.Ki, ctrl.Kd)), limit)
     sol = scipy.integrate.solve_ivp(_numpy_closed_loop, (0.0, float(ts[-1])), y0, method="DOP853",
                                     t_eval=np.asarray(ts), rtol=1e-12, atol=1e-12, args=args)
     assert sol.success
@@ -80,6 +82,58 @@ def test_simulate_agrees_with_scipy_solve_ivp(smooth_scenario, pid, solver, save
     np.testing.assert_allclose(traj.q, ref[:, 0:2], atol=tol, rtol=0)
     np.testing.assert_allclose(traj.qd, ref[:, 2:4], atol=100 * tol, rtol=0)
     np.testing.assert_allclose(traj.controller_state, ref[:, 4:6], atol=tol, rtol=0)
+
+
+def test_a_torque_limit_alone_saturates_the_continuous_loop_as_scipy_does(smooth_scenario, pid):
+    """`torque_limit` without digital options: the actuator's clip at every solver stage
+    (`jaxctrl.saturation`), against the clipped NumPy loop; an adaptive solver takes it too."""
+    limit = np.array([100.0, 35.0])  # below the unsaturated loop's peaks: the clip acts
+    scn = jaxctrl.scenarios.make("two_link_ch3", t1=1.0, disturbance=DIST, torque_limit=limit)
+    assert scn.sampling.saturation_only
+    free = jaxctrl.simulate(smooth_scenario, pid, save_every=10)
+    assert np.all(np.abs(np.asarray(free.tau)).max(axis=0) > 1.4 * limit)
+    traj = jaxctrl.simulate(scn, pid, solver="dopri5", save_every=10, rtol=1e-10, atol=1e-10)
+    assert np.all(np.abs(np.asarray(traj.tau)) <= limit + 1e-12)
+    assert np.any(np.abs(np.asarray(traj.tau)) >= limit - 1e-9)
+    ref = _scipy_reference(scn, pid, traj.ts, limit)
+    np.testing.assert_allclose(traj.q, ref[:, 0:2], atol=1e-6, rtol=0)
+    huge = jaxctrl.scenarios.make("two_link_ch3", t1=1.0, disturbance=DIST, torque_limit=1e9)
+    np.testing.assert_allclose(jaxctrl.simulate(huge, pid, save_every=10).q, free.q, atol=1e-13, rtol=0)
+
+
+@pytest.mark.slow
+def test_rk4_converges_across_the_clip_and_jit_vmap_grad_see_it(pid):
+    limit = np.array([100.0, 35.0])
+    ts = np.linspace(0.0, 1.0, 101)
+    ref = _scipy_reference(LIMITED, pid, ts, limit)
+    # RK4 across the clip's kinks: second order, 1e-3 rad at dt = 1e-3 s, 1e-5 at dt / 10
+    gaps = []
+    for dt in (1e-3, 1e-4):
+        fixed = jaxctrl.scenarios.make("two_link_ch3", t1=1.0, dt=dt, disturbance=DIST, torque_limit=limit)
+        q = jaxctrl.simulate(fixed, pid, save_every=round(1e-2 / dt)).q
+        gaps.append(np.abs(np.asarray(q) - ref[:, 0:2]).max())
+    assert gaps[0] < 3e-3 and gaps[1] < 0.03 * gaps[0], gaps
+
+    def cost(limit, kp):
+        scn = eqx.tree_at(lambda s: s.sampling.torque_limit, LIMITED, limit)
+        c = eqx.tree_at(lambda c: c.Kp, pid, jnp.full(2, kp))
+        traj = jaxctrl.simulate(scn, c, save_every=10)
+        return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
+
+    j = jax.jit(cost)
+    batch = jax.vmap(j, in_axes=(0, None))(jnp.array([[100.0, 35.0], [300.0, 100.0]]), 100.0)
+    np.testing.assert_allclose(batch[0], j(jnp.array([100.0, 35.0]), 100.0), rtol=1e-10)
+    assert batch[0] > batch[1]  # a tighter limit tracks worse
+    g = jax.grad(j, argnums=(0, 1))(jnp.array([100.0, 35.0]), 100.0)
+    h = 1e-2
+    lim = jnp.array([100.0, 35.0])
+    fd = (j(lim.at[0].add(h), 100.0) - j(lim.at[0].add(-h), 100.0)) / (2 * h)
+    np.testing.assert_allclose(g[0][0], fd, rtol=1e-3)
+    fd = (j(lim, 100.0 + h) - j(lim, 100.0 - h)) / (2 * h)
+    np.testing.assert_allclose(g[1], fd, rtol=1e-3)
+
+
+LIMITED = jaxctrl.scenarios.make("two_link_ch3", t1=1.0, disturbance=DIST, torque_limit=[100.0, 35.0])
 
 
 def test_scan_engine_equals_diffeqsolve(smooth_scenario, pid):

@@ -76,6 +76,24 @@ def test_tune_under_1500_nm_returns_laws_within_it_that_track(tmp_path):
 
 
 @pytest.mark.slow
+def test_tune_with_the_actuator_saturated_tracks_through_the_limit(tmp_path):
+    """--saturate: the scenario clips the torque at the limit (jaxctrl.saturation) during the
+    tuning, so the law tracks through the saturated transient and its peak is the limit."""
+    import json
+
+    from jaxctrl.cli import main
+
+    argv = ["tune", "--controller", "smcb", "--tuner", "pso", "--budget", "60", "--population",
+            "12", "--max-torque", "1000", "--saturate", "--no-progress", "--out", str(tmp_path)]
+    assert main(argv) == 0
+    r = json.loads((tmp_path / "result.json").read_text())["pso"]
+    assert max(r["peak_torque"]) <= 1000.0 + 1e-9 and r["tracks"], r
+    assert r["constraints"]["max_torque"]["holds"]
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["saturate"] is True
+
+
+@pytest.mark.slow
 def test_the_smcb_front_on_two_link_ch3_has_ten_points(tmp_path):
     import json
 

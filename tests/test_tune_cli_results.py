@@ -20,6 +20,8 @@ def _main(argv, monkeypatch):
     (["--max-torque", "300"], "300 N m on joint 0 is below the 800 N m step disturbance"),
     (["--max-torque", "-5"], "--max-torque must be positive"),
     (["--max-torque-rate", "0"], "--max-torque-rate must be positive"),
+    (["--saturate"], "--saturate needs --max-torque"),
+    (["--saturate", "--max-torque", "900,900,900"], "expected 1 or 2 values"),
     (["--constraint", "max_force=3"], "--constraint expects max_error=E[@T]"),
     (["--cost", "iste,iste"], "names a cost twice"),
     (["--cost", "iste,jerk"], "valid costs are"),

@@ -3,7 +3,7 @@
     jaxctrl tune [--scenario S] [--controller C] [--params a,b,c] [--cost iste]
                  [--tuner pso,ga,nelder_mead,gradient] [--budget EVALS] [--seed K]
                  [--t1 T] [--dt DT] [--bounds a=LO:HI,...] [--out DIR]
-                 [--max-torque N,.. --max-torque-rate R --constraint max_error=E@T]
+                 [--max-torque N,.. [--saturate] --max-torque-rate R --constraint max_error=E@T]
                  [--no-resolve-steps] [--step-tolerance REL --torque-tolerance REL]
                  [--cost a,b --weights W] [--uncertainty REL --n-uncertain N
                  --disturbance-levels P,.. --aggregate max|mean|cvar:A] [--repeats K]
@@ -18,7 +18,8 @@ DIR/result.json (keyed by tuner name; with each best law's tail RMS error per jo
 last 20 % of the horizon, its peak torque and `tracks`, `tune.tracking`), DIR/config.json, DIR/history.csv and DIR/tuning.png (best cost against
 evaluations and against wall-clock time), and prints a table. Every best point is re-run at
 dt/2 and dt/10 (`"step_check"` in result.json; a warning when it is not resolved); with a
-constraint flag, each constraint's value and whether it holds. Several costs (`--cost
+constraint flag, each constraint's value and whether it holds; `--saturate` clips the torque at
+the `--max-torque` limit inside the loop (`jaxctrl.saturation`). Several costs (`--cost
 iste,tv`): the front instead (`cli/front.py`); `--uncertainty` / `--disturbance-levels`: also
 the held-out check (`cli/robust.py`); `--repeats K`: K seeds per tuner instead
 (`cli/repeats.py`).
@@ -80,6 +81,10 @@ def add_parser(sub, usage_error):
     p.add_argument("--resume", action="store_true", help="continue from --checkpoint")
     p.add_argument("--max-torque", default=None, metavar="N[,N...]",
                    help="constraint: peak |tau| per joint (N m, one value or one per joint)")
+    p.add_argument("--saturate", action="store_true",
+                   help="the actuator saturates at --max-torque (the scenario's torque_limit, "
+                        "clipped on the continuous loop): tune laws that track through the "
+                        "saturated transient instead of laws whose torque never reaches the limit")
     p.add_argument("--max-torque-rate", type=float, default=None, metavar="R",
                    help="constraint: the torque's total variation per second (N m/s)")
     p.add_argument("--constraint", action="append", default=[], metavar="max_error=E[@T]",
@@ -158,6 +163,15 @@ def build_objective(args, usage_error):
 
     limits = parse_constraints(args, usage_error)
     robust = parse_robust(args, usage_error)
+    if args.saturate:
+        if "max_torque" not in limits:
+            raise usage_error("--saturate needs --max-torque N[,N...] (the actuator's limit)")
+        if len(limits["max_torque"]) not in (1, scenario.n_dof):
+            raise usage_error(f"--max-torque: expected 1 or {scenario.n_dof} values (one per "
+                              f"joint), got {len(limits['max_torque'])}")
+        scenario = scenarios.make(args.scenario, **overrides, **arm,
+                                  torque_limit=(limits["max_torque"] if len(limits["max_torque"]) > 1
+                                                else limits["max_torque"][0]))
     # a torque constraint is checked at every step (peaks between samples count)
     save_every = 1 if limits or scenario.n_steps % 10 else 10
     try:
@@ -285,7 +299,7 @@ def cmd_tune(args, usage_error) -> int:
                   params=list(objective.params),
                   cost=args.cost, budget=args.budget, seed=args.seed,
                   constraints=tune_limits.parse_constraints(args, usage_error),
-                  resolve_steps=args.resolve_steps,
+                  saturate=args.saturate, resolve_steps=args.resolve_steps,
                   robust=tune_limits.parse_robust(args, usage_error),
                   t1=float(objective.scenarios.t1), dt=float(objective.scenarios.dt),
                   bounds={p: [float(a), float(b)] for p, a, b in

@@ -204,31 +204,49 @@ def bsmc_rejection_improves(results):
                   "BSMC J at 0..50 %", _seeds(rows)) if rows else None
 
 
+def _scheduling_seeds(rows):
+    return len({r.get("seed", 0) for r in rows}) or 1
+
+
 def gauss2mf_least_error(results):
+    """gauss2mf has the least training RMSE: one flag per seed, data set and gain."""
+    from collections import Counter
+
     rows = [r for r in _rows(results, "study.scheduling") or [] if r["kind"] == "training"]
     flags, parts = [], []
     for table, ds in sorted({(r["table"], r["data_set"]) for r in rows}):
-        group = [r for r in rows if r["table"] == table and r["data_set"] == ds]
-        for gain in group[0]["rmse"]:
-            best = min(group, key=lambda r: r["rmse"][gain])["mf"]
-            flags.append(best == "gauss2mf")
-            parts.append(f"Table {table} {gain}: least {best}")
-    return _row(count_verdict(flags), "; ".join(parts), "study.scheduling") if flags else None
+        seeds = sorted({r.get("seed", 0) for r in rows if r["table"] == table and r["data_set"] == ds})
+        for gain in next(r for r in rows if r["table"] == table)["rmse"]:
+            least = Counter()
+            for k in seeds:
+                group = [r for r in rows if r["table"] == table and r["data_set"] == ds
+                         and r.get("seed", 0) == k]
+                best = min(group, key=lambda r: r["rmse"][gain])["mf"]
+                flags.append(best == "gauss2mf")
+                least[best] += 1
+            parts.append(f"Table {table} {gain}: least " + ", ".join(
+                f"{mf} {n}/{len(seeds)}" for mf, n in least.most_common()))
+    return (_row(count_verdict(flags), "; ".join(parts), "study.scheduling", _scheduling_seeds(rows))
+            if flags else None)
 
 
 def anfis_over_nn(results):
+    """ANFIS-scheduled J below the NN-scheduled J, paired by seed and test level."""
     from ..stats import friedman
 
     rows = [r for r in _rows(results, "study.scheduling") or [] if r["kind"] == "comparison"]
     if not rows:
         return None
     out = paired([r["J_ANFIS"] for r in rows], [r["J_NN"] for r in rows],
-                 [f"{r['table']} {_g(r['level'])} %" for r in rows], "study.scheduling")
+                 [f"{r['table']} {_g(r['level'])} % seed {r.get('seed', 0)}" for r in rows],
+                 "study.scheduling")
+    out["seeds"] = _scheduling_seeds(rows)
     for table in sorted({r["table"] for r in rows}):
         group = [r for r in rows if r["table"] == table]
         if len(group) >= 2:
             f = friedman(*[np.log([r[k] for r in group]) for k in ("J_pso", "J_NN", "J_ANFIS")])
-            out["evidence"] += f"; Friedman (PSO, NN, ANFIS by level) Table {table}: p = {f.p:.3g}"
+            out["evidence"] += (f"; Friedman (PSO, NN, ANFIS blocked by seed and level) Table {table}: "
+                                f"p = {f.p:.3g}")
     return out
 
 

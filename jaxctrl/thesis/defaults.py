@@ -24,6 +24,8 @@ Torque limits (`TORQUE_LIMITS`, per joint): the tuning runs under the torque the
   50 / 40 / 70 N m.
 - The single link (whose 1 N m only scales its 10 % step: its gravity load alone exceeds it)
   and the lab arm (a digital option carries the motors' limit): none (`torque_limit: null`).
+A record over its limit also says how its law does with the actuators saturating at the limit
+(`when_saturated`: tail RMS error, tracks, the last time at the limit; `saturated_tracking`).
 Every record lists the gains that still sit on a bound of their box (`box_corners`).
 `--annotate` writes both into the shipped records without tuning.
 """
@@ -115,14 +117,35 @@ def box_corners(gains: dict, bounds: str, rel: float = 1e-3) -> list[str]:
 
 def annotate(record: dict, scenario: str, controller: str, bounds: str) -> dict:
     """The record with its torque limit, its peak torque per joint and whether it holds the
-    limit, and its box corners."""
+    limit, its box corners, and (where it does not hold it) how it does with the actuator
+    saturating at the limit (`when_saturated`)."""
     limit = TORQUE_LIMITS.get(scenario)
     peaks = peak_torques(scenario, controller, **record["gains"])
-    return dict(record, torque_limit=None if limit is None else list(limit),
-                peak_torque_per_joint=peaks,
-                within_torque_limit=(None if limit is None else
-                                     bool(all(p <= l for p, l in zip(peaks, limit)))),
-                box_corners=box_corners(record["gains"], bounds))
+    within = None if limit is None else bool(all(p <= l for p, l in zip(peaks, limit)))
+    out = dict(record, torque_limit=None if limit is None else list(limit),
+               peak_torque_per_joint=peaks, within_torque_limit=within,
+               box_corners=box_corners(record["gains"], bounds))
+    out.pop("when_saturated", None)
+    if within is False:
+        out["when_saturated"] = saturated_tracking(scenario, controller, **record["gains"])
+    return out
+
+
+def saturated_tracking(scenario_name, controller, **gains) -> dict:
+    """The law (`gains`, others printed) on the scenario with its actuators saturating at the
+    set-up's torque limit (`jaxctrl.saturation`, the continuous clip): the tail RMS error per
+    joint, whether it tracks, and the last time any joint sits at the limit (s)."""
+    from .. import controllers, scenarios
+    from ..simulate import simulate
+
+    limit = np.asarray(TORQUE_LIMITS[scenario_name])
+    scn = scenarios.make(scenario_name, torque_limit=limit)
+    traj = simulate(scn, controllers.make(controller, scn.plant, gains="thesis", **gains), save_every=1)
+    checked = trajectory_tracking(traj)
+    at_limit = np.any(np.abs(np.asarray(traj.tau)) >= limit * (1 - 1e-9), axis=1)
+    ts = np.asarray(traj.ts)
+    return dict(tail_rms=checked["tail_rms"], tracks=checked["tracks"],
+                last_at_limit_s=float(ts[at_limit].max()) if at_limit.any() else 0.0)
 
 
 def tail_rms(scenario_name, controller, gains="default", dt_factor=1.0, **given):

@@ -7,7 +7,9 @@ the rig was built to demonstrate) at the printed gains lam1 = 6.5042, K_w = 1, p
 The thesis's rig: an Arduino DUE driving two RMCS-220X servos whose encoders resolve 0.2 deg
 and whose output turns at most 10 RPM (1.05 rad/s); the loop rate, the torque limit and the
 sensor noise are not stated. `EFFECTS` are the choices made here (a 500 Hz loop; 0.2 deg
-counts; 1e-4 rad position noise; a 5 N m limit; the 10 RPM speed limit).
+counts; 1e-4 rad position noise; a 5 N m limit; the 10 RPM speed limit). The torque limit
+alone is the actuators' saturation on the continuous loop (`jaxctrl.saturation`); with the
+digital effects, the sampled loop clips its held torque (`jaxctrl.digital`).
 """
 
 from __future__ import annotations

@@ -162,13 +162,14 @@ def _rows(table, budget, t1, seed):
         r.update(thesis_table="3.5.1", thesis_j=_thesis_j("3.5.1", "ISTE"))
         rows.append(r)
     elif table == "scheduling":
-        rows = _scheduling_rows(budget, t1, seed[0])  # the data sets: the first seed
+        rows = [r for k in seed for r in _scheduling_rows(budget, t1, k)]  # every seed's data sets
     return rows
 
 
 def _scheduling_rows(budget, t1, seed):
     """Tables 2.6.1, 3.3.1 (ANFIS training RMSE per MF type) and 3.4.6, 3.5.5 (J at the test
-    levels: PSO, MLP- and ANFIS-scheduled), from the thesis's data sets at this budget."""
+    levels: PSO, MLP- and ANFIS-scheduled), from the thesis's data sets at this budget, tuned
+    from the random key `seed` (every row carries it, so judges pair seed by seed)."""
     from .. import networks, schedule
 
     rows = []
@@ -183,7 +184,7 @@ def _scheduling_rows(budget, t1, seed):
             models, rmse = schedule.train_anfis(ds, mf=mf)
             tid = {"chapter2": "2.6.1", "chapter3": "3.3.1"}.get(key)
             if tid:
-                rows.append(dict(kind="training", table=tid, data_set=key, mf=mf, rmse=rmse))
+                rows.append(dict(kind="training", seed=seed, table=tid, data_set=key, mf=mf, rmse=rmse))
             if mf == "gauss2mf":
                 anfis = models
         if ds.test.any():
@@ -191,7 +192,7 @@ def _scheduling_rows(budget, t1, seed):
             tid = {"chapter3": "3.4.6", "chapter3_three_link": "3.5.5"}[key]
             for r in schedule.compare(ds, {"NN": schedule.scheduled(ds, mlp),
                                            "ANFIS": schedule.scheduled(ds, anfis)}):
-                rows.append(dict(kind="comparison", table=tid, data_set=key, **r))
+                rows.append(dict(kind="comparison", seed=seed, table=tid, data_set=key, **r))
     return rows
 
 
@@ -264,14 +265,14 @@ def format_tables(results: dict, verdicts=()) -> str:
 
 def _format_scheduling(rows) -> list[str]:
     lines = ["\n### scheduling (Tables 2.6.1, 3.3.1: ANFIS training RMSE; 3.4.6, 3.5.5: J)", "",
-             "| table | data set | MF | training RMSE per gain |", "|---|---|---|---|"]
+             "| table | data set | seed | MF | training RMSE per gain |", "|---|---|---|---|---|"]
     for r in rows:
         if r["kind"] == "training":
-            lines.append(f"| {r['table']} | {r['data_set']} | {r['mf']} | "
+            lines.append(f"| {r['table']} | {r['data_set']} | {r.get('seed', 0)} | {r['mf']} | "
                          + ", ".join(f"{g} {v:.3g}" for g, v in r["rmse"].items()) + " |")
-    lines += ["", "| table | level % | J (PSO) | J (NN) | J (ANFIS) |", "|---|---|---|---|---|"]
+    lines += ["", "| table | level % | seed | J (PSO) | J (NN) | J (ANFIS) |", "|---|---|---|---|---|---|"]
     for r in rows:
         if r["kind"] == "comparison":
-            lines.append(f"| {r['table']} | {r['level']:g} | {r['J_pso']:.3g} | {r['J_NN']:.3g} | "
+            lines.append(f"| {r['table']} | {r['level']:g} | {r.get('seed', 0)} | {r['J_pso']:.3g} | {r['J_NN']:.3g} | "
                          f"{r['J_ANFIS']:.3g} |")
     return lines
