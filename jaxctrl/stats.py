@@ -75,6 +75,15 @@ def f_sf(F, d1, d2):
     return betainc(0.5 * d2, 0.5 * d1, x)
 
 
+def median_index(values) -> int:
+    """The index of the lower median of `values`, NaN counted as +inf (a run's median seed:
+    the one whose result a figure or a table shows)."""
+    v = np.asarray(values, dtype=float)
+    if v.ndim != 1 or v.size == 0:
+        raise ValueError(f"median_index: parameter 'values' must be a non-empty 1-D sequence, got shape {v.shape}")
+    return int(np.argsort(np.where(np.isnan(v), np.inf, v), kind="stable")[(v.size - 1) // 2])
+
+
 def anova1(*groups) -> Anova:
     """One-way ANOVA of two or more groups of observations (1-D, any lengths >= 1, N > k)."""
     if len(groups) < 2:

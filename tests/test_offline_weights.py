@@ -88,3 +88,12 @@ def test_the_offline_item_runs_and_is_judged(tmp_path):
     found = {c["id"]: c for c in claims.claims({"weights.offline": result}, "tiny")}["weights_offline_pso"]
     assert found["verdict"] in claims.VERDICTS[:3]
     assert "| nnaosmc | otdirm_ch4_smc |" in offline_weights.format_result(result, TINY)
+    # the one vmapped test rollout gives each theta the test objective's own cost
+    row = result["rows"][0]
+    test = scenarios.make(row["scenario"], t1=row["t_test"])
+    base = controllers.make(row["law"], test.plant)
+    m, m_o = base.controller.network.n_neurons, base.observer.network.n_neurons
+    zero = offline_weights._with_weights(base, jnp.zeros((m, test.n_dof)), jnp.zeros((m_o, test.n_dof)))
+    box = {"W": (-offline_weights.BOUND, offline_weights.BOUND), "W_o": (-offline_weights.BOUND, offline_weights.BOUND)}
+    test_obj = objective(test, zero, params=offline_weights._selectors(), cost="iste", bounds=box)
+    np.testing.assert_allclose(row["from_zero"]["J_test"], float(test_obj(jnp.zeros(test_obj.dim))), rtol=1e-9)

@@ -222,3 +222,13 @@ def test_run_refuses_a_multi_cost_objective(pid_front):
         tune.pareto(tune.objective(SCN, "pid", ["Kp", "Kd"]))
     with pytest.raises(ValueError, match="distinct"):
         tune.objective(SCN, "pid", ["Kp", "Kd"], cost=("iste", "iste"))
+
+
+def test_median_index_is_the_lower_median_with_nan_last():
+    assert stats.median_index([3.0, 1.0, 2.0]) == 2
+    assert stats.median_index([4.0, 1.0, 3.0, 2.0]) == 3  # lower median (2.0) of an even count
+    assert stats.median_index([np.nan, 1.0, 2.0]) == 2  # NaN ranks last
+    values = np.random.default_rng(0).normal(size=9)
+    assert values[stats.median_index(values)] == np.median(values)
+    with pytest.raises(ValueError, match="'values'"):
+        stats.median_index([])

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..stats import median_index
 from . import figures
 from .items import Item, _fig, _figure_lines, jsonable
 
@@ -52,34 +53,36 @@ def _law_run(law, scenario, mode):
     base = controllers.make(law, train.plant)
     m, m_o, n = base.controller.network.n_neurons, base.observer.network.n_neurons, train.n_dof
     zero = _with_weights(base, jnp.zeros((m, n)), jnp.zeros((m_o, n)))
-    obj = objective(train, zero, params=_selectors(), cost="iste",
-                    bounds={"W": (-BOUND, BOUND), "W_o": (-BOUND, BOUND)})
+    box = {"W": (-BOUND, BOUND), "W_o": (-BOUND, BOUND)}
+    obj = objective(train, zero, params=_selectors(), cost="iste", bounds=box)
     seeds = list(range(mode.seeds))
     rep = run_repeats(PSO(n_particles=particles), obj, jnp.stack([jax.random.key(s) for s in seeds]),
                       iters, start="random", share_compiled=True)
     test = scenarios.make(scenario, t1=t_test)
-    test_obj = objective(test, zero, params=_selectors(), cost="iste",
-                         bounds={"W": (-BOUND, BOUND), "W_o": (-BOUND, BOUND)})
+    test_obj = objective(test, zero, params=_selectors(), cost="iste", bounds=box)
     zeros = jnp.zeros(obj.dim)
+    # W(0) = 0 and every seed's pre-trained weights in one vmapped test rollout, sampled as
+    # the objective samples (save_every=10), so J_test is test_obj(theta) exactly
+    thetas = jnp.stack([zeros, *rep.best_thetas])
+    batch = jax.vmap(lambda th: simulate(test, test_obj.controller_for(th), save_every=10))(thetas)
 
-    def measures(theta, j_train):
-        # the objective's own sampling (save_every=10), so J_test is test_obj(theta) exactly
-        traj = simulate(test, test_obj.controller_for(theta), save_every=10)
+    def measures(k, j_train):
+        traj = jax.tree_util.tree_map(lambda x: x[k], batch)
         ok = int(traj.status) == 0
         return dict(J_train=float(j_train), J_test=float(test_obj.cost_of(traj)) if ok else float("inf"),
                     status=int(traj.status),
                     tail_rms=metrics.tail_rms(traj.ts, traj.error) if ok
                     else [float("nan")] * n), traj
 
-    from_zero, zero_traj = measures(zeros, obj(zeros))
+    from_zero, zero_traj = measures(0, obj(zeros))
     pretrained, trajs = [], []
-    for theta, j_train in zip(rep.best_thetas, rep.best_costs):
-        row, traj = measures(theta, j_train)
+    for k, (theta, j_train) in enumerate(zip(rep.best_thetas, rep.best_costs), start=1):
+        row, traj = measures(k, j_train)
         named = obj.named(theta)
         pretrained.append(dict(row, weight_norm=float(np.linalg.norm(named["W"])),
                                observer_weight_norm=float(np.linalg.norm(named["W_o"]))))
         trajs.append(traj)
-    median = int(np.argsort([r["J_test"] for r in pretrained])[(len(seeds) - 1) // 2])
+    median = median_index([r["J_test"] for r in pretrained])
     return dict(law=law, scenario=scenario, seeds=seeds, from_zero=from_zero, pretrained=pretrained,
                 tuned_costs=[float(c) for c in rep.best_costs], n_evals=int(rep.n_evals),  # per seed
                 t_train=t_train, t_test=t_test), {f"{law} W(0) = 0": zero_traj,
@@ -114,7 +117,7 @@ def format_result(result, mode) -> str:
              "tail RMS, W(0) = 0 | tail RMS, pre-trained (median) |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         pre = r["pretrained"]
-        med = sorted(pre, key=lambda p: p["J_test"])[(len(pre) - 1) // 2]
+        med = pre[median_index([p["J_test"] for p in pre])]
         lines.append(f"| {r['law']} | {r['scenario']} | {r['t_train']:g} / {r['t_test']:g} | "
                      f"{r['n_evals']} | {g(r['from_zero']['J_test'])} | "
                      f"{', '.join(g(p['J_test']) for p in pre)} | {g(r['from_zero']['J_train'])} | "

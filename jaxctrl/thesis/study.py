@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import scenarios as _scenarios
+from ..stats import median_index
 from ..tune.ga import GA
 from ..tune.nelder_mead import NelderMead
 from ..tune.objective import objective as _objective
@@ -85,7 +86,7 @@ def _tune(scenario_name, controller, cost, tuner_name, budget, t1, seed, percent
         costs = [float(c) for c in rep.best_costs]
         params_of = [obj.named(t) for t in rep.best_thetas]
         wall, compile_s, n_evals = rep.wall_s, rep.compile_s, rep.n_evals  # per seed
-    median = int(np.argsort(np.where(np.isnan(costs), np.inf, costs))[(len(seeds) - 1) // 2])
+    median = median_index(costs)
     return dict(scenario=scenario_name, controller=controller, cost=cost, tuner=tuner_name,
                 percent=percent, best_cost=costs[median], best_params=params_of[median],
                 best_costs=costs, seeds=list(seeds), n_evals=n_evals, wall_s=wall,
