@@ -52,6 +52,18 @@ def integral_criterion(ts, x, b=0.0, m=2.0) -> Array:
     return _trapezoid(ts, weight * magnitude)
 
 
+def integral_criterion_of(ts, x, b, m) -> Array:
+    """`integral_criterion` with the exponents as (traced) values, b in {0, 1, 2}, m in {1, 2}:
+    the same products, chosen by selects, so that one program computes IATE, ISE, ISTE, IST2E
+    and IAE (`tune.objective`'s shared loops)."""
+    ts, x = jnp.asarray(ts), jnp.asarray(x)
+    weight = jnp.where(b == 0, jnp.ones_like(ts), jnp.where(b == 1, ts, ts * ts))
+    if x.ndim == 2:
+        weight = weight[:, None]
+    magnitude = jnp.where(m == 1, jnp.abs(x), x * x)
+    return _trapezoid(ts, weight * magnitude)
+
+
 def ise(ts, x) -> Array:
     """Integral of squared error, int e^2 dt."""
     return integral_criterion(ts, x, 0, 2)

@@ -75,3 +75,16 @@ def test_metrics_are_differentiable_and_jittable_at_zero_error():
         assert np.all(np.isfinite(g))
     batched = jax.vmap(lambda x: metrics.iste(ts, x))(jnp.ones((4, 11)))
     np.testing.assert_allclose(batched, 0.5 * np.ones(4))
+
+
+def test_the_integral_criterion_with_traced_exponents_is_each_named_one():
+    from jaxctrl.tune.objective import CRITERION_EXPONENTS
+
+    ts = jnp.linspace(0.0, 2.0, 201)
+    x = jnp.stack([jnp.sin(3 * ts) * jnp.exp(-ts), 0.1 * jnp.cos(ts)], axis=1)
+    shared = jax.jit(metrics.integral_criterion_of)  # one program for every (b, m)
+    for name, (b, m) in CRITERION_EXPONENTS.items():
+        named = getattr(metrics, name)
+        np.testing.assert_array_equal(shared(ts, x, jnp.asarray(b), jnp.asarray(m)), named(ts, x))
+        g = jax.grad(lambda y: jnp.sum(shared(ts, y, jnp.asarray(b), jnp.asarray(m))))(x)
+        np.testing.assert_allclose(g, jax.grad(lambda y: jnp.sum(named(ts, y)))(x), rtol=1e-12, atol=1e-15)

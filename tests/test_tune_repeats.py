@@ -76,6 +76,21 @@ def test_objectives_of_one_structure_share_a_compiled_loop():
     assert runs[True, 6.0].compile_s == 0.0  # the second level reused the first's loop
     assert runs[False, 6.0].compile_s > 0.0  # folded constants: one compilation per level
     assert runs[True, 3.0].best_cost != runs[True, 6.0].best_cost  # the values did change
+    # another integral criterion is data too: the same loop, the criterion's own values
+    scn = scenarios.make("two_link_ch3", t1=1.2, disturbance_percent=3.0)
+    for cost in ("iate", "ise", "ist2e"):
+        obj = tune.objective(scn, "smc", "lam,K_w,phi", cost=cost)
+        shared = tune.run(tune.PSO(n_particles=4), obj, jax.random.key(1), 2, progress=False,
+                          step_check=False, share_compiled=True)
+        alone = tune.run(tune.PSO(n_particles=4), obj, jax.random.key(1), 2, progress=False,
+                         step_check=False)
+        assert shared.compile_s == 0.0 and alone.compile_s > 0.0, cost
+        assert shared.best_cost == pytest.approx(alone.best_cost, rel=1e-12), cost
+    rep = tune.run_repeats(tune.PSO(n_particles=4), obj, jax.random.split(jax.random.key(1), 2), 2,
+                           share_compiled=True)
+    again = tune.run_repeats(tune.PSO(n_particles=4), tune.objective(scn, "smc", "lam,K_w,phi", cost="iae"),
+                             jax.random.split(jax.random.key(1), 2), 2, share_compiled=True)
+    assert again.compile_s < 0.05 * rep.compile_s and np.all(np.isfinite(rep.best_costs))
 
 
 def test_random_starts_leave_the_defaults_and_repeat_like_separate_runs():

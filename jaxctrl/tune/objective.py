@@ -35,6 +35,9 @@ from . import constraints as _constraints
 
 COSTS = {"iate": _metrics.iate, "ise": _metrics.ise, "iste": _metrics.iste,
          "ist2e": _metrics.ist2e, "iae": _metrics.iae}
+# the integral criteria as the exponents (b, m) of int t^b |e|^m dt (2.5)
+CRITERION_EXPONENTS = {"iate": (1, 1), "ise": (0, 2), "iste": (1, 2), "ist2e": (2, 2), "iae": (0, 1)}
+INTEGRAL = "integral t^b |e|^m"  # the cost of a `shareable` objective: (b, m) in `criterion`
 # costs of the control effort, summed over the joints: TV (4.95, chattering), the 2-norm of the
 # input, the peak torque; with the error integrals above they make the costs of a front
 EFFORT_COSTS = {
@@ -77,6 +80,7 @@ class Objective(eqx.Module):
     constraints: tuple = ()  # of tune.constraints.Constraint (the feasibility rule there)
     # (cost, peak torque) tolerances of the dt/2 re-run of every evaluation; None: no re-run
     resolve_steps: Optional[tuple] = eqx.field(static=True, default=None)
+    criterion: Optional[Array] = None  # (b, m) where cost is INTEGRAL (`shareable`)
 
     @property
     def params(self) -> tuple[str, ...]:
@@ -135,6 +139,9 @@ class Objective(eqx.Module):
             value = jnp.asarray(self.cost(traj))
         elif isinstance(self.cost, tuple):
             value = jnp.stack([_named_cost(name, traj) for name in self.cost])
+        elif self.cost == INTEGRAL:
+            value = jnp.sum(_metrics.integral_criterion_of(traj.ts, traj.error, self.criterion[0],
+                                                           self.criterion[1]))
         else:
             value = _named_cost(self.cost, traj)
         return jnp.where(traj.ok & jnp.all(jnp.isfinite(value)), value, jnp.inf)
@@ -204,6 +211,17 @@ class Objective(eqx.Module):
                      self.scenarios.dt,
                      [(c.name, np.asarray(c.limit).tolist(), c.after) for c in self.constraints],
                      self.resolve_steps))
+
+
+def shareable(objective):
+    """The objective with its named integral criterion as data (cost `INTEGRAL`, the exponents
+    the array `criterion`): its compiled loop then serves IATE, ISE, ISTE, IST2E and IAE alike
+    (`share_compiled`), at the same values. Other objectives are returned as they are."""
+    if isinstance(objective, Objective) and isinstance(objective.cost, str) \
+            and objective.cost in CRITERION_EXPONENTS:
+        exponents = jnp.asarray(CRITERION_EXPONENTS[objective.cost], dtype=jnp.result_type(objective.lo))
+        return dataclasses.replace(objective, cost=INTEGRAL, criterion=exponents)
+    return objective
 
 
 def at_step(scenario, factor):

@@ -23,6 +23,7 @@ from .._validation import check_choice
 from ._base import STARTS, AbstractTuner, Box
 from .._cache import BoundedCache
 from .batch import _evaluate, _structure_key, grad_mode_of
+from .objective import shareable
 
 _COMPILED = BoundedCache(8)  # shared loops: structure -> compiled
 
@@ -40,6 +41,8 @@ def vmapped_tuners(objective, tuner: AbstractTuner, keys, n_iters: int,
     share_compiled: as `tune.run`'s (the objective's arrays are arguments; objectives of one
     structure share the compiled loop, kept in a small cache).
     """
+    if share_compiled and scalarise is None:  # the criterion as data too (`shareable`)
+        objective = shareable(objective)
     box = Box(lo=objective.search_lo, hi=objective.search_hi, z0=objective.z0)
     k = keys.shape[0]
     extra = jnp.zeros((k,)) if extra is None else extra

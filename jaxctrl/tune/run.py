@@ -36,7 +36,7 @@ from ._base import STARTS, AbstractTuner, Box
 from .batch import _evaluate, _structure_key, _value_key, fast_paths_of, grad_mode_of
 from .constraints import INFEASIBLE
 from .function_objective import FunctionObjective
-from .objective import Objective
+from .objective import Objective, shareable
 
 @dataclasses.dataclass
 class TuneResult:
@@ -146,8 +146,11 @@ def _compiled_chunk(objective, args, length, n_devices, report, replicated=None,
     compiled loop is specific to one objective's values, and the persistent compilation cache
     serves a repeated command, whose values are the same. `shared=True` passes the objective's
     arrays as arguments instead: one compiled loop serves every objective of the same
-    structure (another disturbance level, other plant parameters or untuned gains).
+    structure (another disturbance level, other plant parameters or untuned gains, another
+    integral criterion: `objective.shareable`).
     """
+    if shared:  # the criterion as data too: IATE, ISE, ISTE ... share the loop
+        objective = shareable(objective)
     dynamic, static = eqx.partition(args, eqx.is_array)
     leaves, treedef = jax.tree_util.tree_flatten(dynamic)
     signature = (treedef, tuple((x.shape, x.dtype) for x in leaves),
