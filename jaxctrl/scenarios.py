@@ -35,9 +35,10 @@ quantisation=jaxctrl.digital.RMCS_220X_RESOLUTION, torque_limit=2.0, noise=1e-4,
 (Hz; rad per count; N m; rad standard deviation). Each is off (None) by default; the sample
 period must be a whole number of steps dt. `torque_limit` alone is no digital loop but the
 actuators' saturation on the continuous one (`jaxctrl.saturation`: the torque clipped at every
-solver stage, any solver); `joint_tracking` saturates so at the URDF's effort limits. A servo's speed limit, `speed_limit=` rad/s (a
-scalar or one per joint; the RMCS-220X's 10 RPM is `jaxctrl.speed_limit.RPM * 10`), holds a
-rigid arm's joints at that speed (`jaxctrl.speed_limit`; fixed-step rollouts only).
+solver stage, any solver); `joint_tracking` saturates so at the URDF's effort limits. A servo's
+speed limit, `speed_limit=` rad/s (a scalar or one per joint; the RMCS-220X's 10 RPM is
+`jaxctrl.speed_limit.RPM * 10`), holds a rigid arm's joints at that speed
+(`jaxctrl.speed_limit`; fixed-step rollouts only).
 
 Overrides: `disturbance` (None or False for none, an AbstractDisturbance, or a function of t),
 `disturbance_percent` (step scenarios), `friction` (False: frictionless, True: thesis default,

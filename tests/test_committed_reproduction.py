@@ -23,13 +23,14 @@ def test_the_full_run_is_committed_with_every_claim():
         assert all(k in r for k in KEYS), r
         assert r["verdict"] in ("holds", "partly holds", "does not hold", "not testable"), r
         assert r["preview"] is False
-    # every claim judged on tunings has at least 5 seeds behind it, but the scheduling data
-    # sets' (one PSO seed per level: REPRODUCTION.md, the claims section)
+    # every claim judged on tunings has at least 5 seeds behind it, the scheduling data sets'
+    # included (every seed's data sets, judged seed by seed)
     tuned = [r for r in report["claims"] if r["kind"] == "thesis" and r["verdict"] != "not testable"
              and r["item"].startswith(("study.", "weights."))]
-    assert len(tuned) >= 10
-    assert {r["id"] for r in tuned if r["seeds"] < 5} == {"gauss2mf_least_error", "anfis_over_nn"}
-    assert all(r["item"] == "study.scheduling" for r in tuned if r["seeds"] < 5)
+    assert len(tuned) >= 10 and {"gauss2mf_least_error", "anfis_over_nn"} <= {r["id"] for r in tuned}
+    assert all(r["seeds"] >= 5 for r in tuned), [(r["id"], r["seeds"]) for r in tuned if r["seeds"] < 5]
+    seeds = {r["seed"] for r in report["results"]["study.scheduling"]["rows"]}
+    assert len(seeds) >= 5
     # the report was made from every item, and the claims in it are the committed ones
     from jaxctrl.thesis.reproduce import ITEM_IDS
 

@@ -45,7 +45,7 @@ ITEMS = [
                       dict(Kp=(1e-2, 1e5), Ki=(0.0, 1e5), Kd=(0.1, 1e4)), (11.0, 40.0)),
     _study_item("scheduling", 3, "learned gain scheduling: ANFIS training error, PSO / NN / "
                 "ANFIS J at the test levels", ("2.6.1", "3.3.1", "3.4.6", "3.5.5"),
-                (70.0, 790.0)),
+                (70.0, 2910.0)),
     _study_item("two_link_pid", 3, "2-DOF PID on IATE, ISE, ISTE at 5 % and 10 %",
                 ("3.4.1", "3.4.2"), (17.0, 570.0)),
     _study_item("two_link_smc", 3, "2-DOF SMC, SMCB, PIDSMCB at 5, 7.5, 10 % and PID",
