@@ -32,7 +32,7 @@ _CH3 = [(n, n, {}) for n in ("pid", "smc", "smcb", "pidsmcb", "nn_apidsmcb", "an
 
 ITEMS = [
     _study_item("single_pd_pid", 2, "PD and PID: Nelder-Mead, GA, PSO on IATE, ISE, ISTE",
-                ("2.3.1", "2.3.2", "2.3.3", "2.3.4", "2.7.1", "2.7.2"), (85.0, 720.0)),
+                ("2.3.1", "2.3.2", "2.3.3", "2.3.4", "2.7.1", "2.7.2"), (30.0, 720.0)),
     _study_item("single_levels", 2, "PID over 0-50 % disturbances (GA all criteria, PSO ISTE)",
                 ("2.3.5", "2.3.6", "2.3.7", "2.3.8", "2.3.9", "2.7.3"), (20.0, 880.0)),
     _study_item("bsmc_levels", 2, "BSMC over 0-50 % disturbances", ("2.7.4",), (6.0, 150.0)),
