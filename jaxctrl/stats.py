@@ -80,7 +80,8 @@ def median_index(values) -> int:
     the one whose result a figure or a table shows)."""
     v = np.asarray(values, dtype=float)
     if v.ndim != 1 or v.size == 0:
-        raise ValueError(f"median_index: parameter 'values' must be a non-empty 1-D sequence, got shape {v.shape}")
+        raise ValueError("median_index: parameter 'values' must be a non-empty 1-D sequence, "
+                         f"got shape {v.shape}")
     return int(np.argsort(np.where(np.isnan(v), np.inf, v), kind="stable")[(v.size - 1) // 2])
 
 

@@ -274,6 +274,6 @@ def _format_scheduling(rows) -> list[str]:
     lines += ["", "| table | level % | seed | J (PSO) | J (NN) | J (ANFIS) |", "|---|---|---|---|---|---|"]
     for r in rows:
         if r["kind"] == "comparison":
-            lines.append(f"| {r['table']} | {r['level']:g} | {r.get('seed', 0)} | {r['J_pso']:.3g} | {r['J_NN']:.3g} | "
-                         f"{r['J_ANFIS']:.3g} |")
+            lines.append(f"| {r['table']} | {r['level']:g} | {r.get('seed', 0)} | {r['J_pso']:.3g} | "
+                         f"{r['J_NN']:.3g} | {r['J_ANFIS']:.3g} |")
     return lines
