@@ -85,6 +85,8 @@ def test_the_integral_criterion_with_traced_exponents_is_each_named_one():
     shared = jax.jit(metrics.integral_criterion_of)  # one program for every (b, m)
     for name, (b, m) in CRITERION_EXPONENTS.items():
         named = getattr(metrics, name)
-        np.testing.assert_array_equal(shared(ts, x, jnp.asarray(b), jnp.asarray(m)), named(ts, x))
+        # the same products; under jit XLA may fuse them to within one rounding
+        np.testing.assert_allclose(shared(ts, x, jnp.asarray(b), jnp.asarray(m)), named(ts, x),
+                                   rtol=1e-14, atol=0)
         g = jax.grad(lambda y: jnp.sum(shared(ts, y, jnp.asarray(b), jnp.asarray(m))))(x)
         np.testing.assert_allclose(g, jax.grad(lambda y: jnp.sum(named(ts, y)))(x), rtol=1e-12, atol=1e-15)
