@@ -197,11 +197,13 @@ def test_cli_urdf_errors_before_compiling(command, capsys):
     assert "--urdf goes with --scenario joint_tracking" in capsys.readouterr().err
 
 
-def test_default_corrective_gains_are_sized_to_the_arm():
+def test_default_gains_are_sized_to_the_arm():
     """On an arm the thesis never tuned, "default" raises K_w to twice the largest joint
     acceleration of the 10 % effort step at the middle of the ranges (the reaching condition,
-    with D^-1 from numpy here) and phi to K_w / (1000 /s); PIDSMCB's K_w carries K_d; laws
-    without K_w, and the generic set, keep the generic gains."""
+    with D^-1 from numpy here) and phi to K_w / (1000 /s); the model-based laws' surface slopes
+    to 250 /s and their integral gains to 2500 /s^2 (PIDSMCB's gains in units of K_d); TSMC's
+    nonsingular surface, an error, has phi divided by lambda instead, its printed one (a rate)
+    not; the neural laws, laws without K_w, and the generic set keep the generic gains."""
     arm = plants.robot("panda")
     lower, upper = np.asarray(arm.position_limits).T
     D = np.asarray(arm.mass_matrix(jnp.asarray(0.5 * (lower + upper))))
@@ -209,27 +211,59 @@ def test_default_corrective_gains_are_sized_to_the_arm():
     sized, generic = controllers.defaults("smcb", arm), controllers.defaults("smcb", arm, "generic")
     np.testing.assert_allclose(sized["K_w"], 2.0 * largest, rtol=1e-10)
     np.testing.assert_allclose(sized["phi"], sized["K_w"] / 1000.0, rtol=1e-12)
-    assert sized["lam"] == generic["lam"] and generic["K_w"] < sized["K_w"]
+    assert sized["lam"] == 250.0 and generic["lam"] == 10.0 and generic["K_w"] < sized["K_w"]
+    assert {k: controllers.defaults("ibsmc", arm)[k] for k in ("lam1", "lam2")} == dict(
+        lam1=250.0, lam2=2500.0)
+    assert controllers.defaults("ibtsmc", arm)["lam3"] == 2500.0
+    assert controllers.defaults("btsmc", arm)["lam2"] == controllers.defaults(
+        "btsmc", arm, "generic")["lam2"]
     pidsmcb = controllers.defaults("pidsmcb", arm)
     np.testing.assert_allclose(pidsmcb["K_w"], 2.0 * largest * pidsmcb["Kd"], rtol=1e-10)
+    assert (pidsmcb["Kp"], pidsmcb["Ki"]) == (250.0 * pidsmcb["Kd"], 2500.0 * pidsmcb["Kd"])
+    tsmc = controllers.defaults("tsmc", arm)
+    assert tsmc["lam"] == 10.0
+    np.testing.assert_allclose(tsmc["phi"], tsmc["K_w"] / (1000.0 * tsmc["lam"]), rtol=1e-12)
+    np.testing.assert_allclose(controllers.make("tsmc", arm, surface="printed").phi,
+                               tsmc["K_w"] / 1000.0, rtol=1e-12)
+    nnsmc = controllers.defaults("nnsmc", arm)
+    assert nnsmc["lam"] == 10.0 and nnsmc["K_w"] == sized["K_w"]
     assert controllers.defaults("pd", arm) == controllers.defaults("pd", arm, "generic")
 
 
 def test_sized_gains_reject_the_step_where_generic_gains_do_not():
     """The Panda under the 10 % effort step (fingers: 10 N on 15 g): the generic SMCB saturates
-    and loses the arm; the sized default holds it; with lam = 100 it tracks (tail RMS < 1e-2 on
-    every joint, `tune.tracking`)."""
+    and loses the arm; the sized default tracks (tail RMS < 1e-2 on every joint, `tune.tracking`;
+    with the generic slope lambda = 10 it was 0.07 rad) inside the effort limits."""
     arm = plants.robot("panda")
     scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
     obj = jaxctrl.tune.objective(scn, "smcb", "lam,K_w,phi", save_every=10)
     g, s = controllers.defaults("smcb", arm, "generic"), controllers.defaults("smcb", arm)
-    generic, sized, stiff = (jaxctrl.tune.tracking(obj, theta) for theta in
-                             ([g["lam"], g["K_w"], g["phi"]], [s["lam"], s["K_w"], s["phi"]],
-                              [100.0, s["K_w"], s["phi"]]))
+    generic, sized = (jaxctrl.tune.tracking(obj, theta) for theta in
+                      ([g["lam"], g["K_w"], g["phi"]], [s["lam"], s["K_w"], s["phi"]]))
     assert max(generic["tail_rms"]) > 0.5 and not generic["tracks"]
-    assert max(sized["tail_rms"]) < 0.1
-    assert stiff["tracks"] and max(stiff["tail_rms"]) < 1e-2
-    assert max(stiff["peak_torque"]) < 87.0  # inside the effort limits: never saturated
+    assert sized["tracks"] and max(sized["tail_rms"]) < 1e-2
+    assert max(sized["peak_torque"]) < 87.0  # inside the effort limits: never saturated
+
+
+def test_sized_tsmc_layer_is_an_error():
+    """TSMC's nonsingular surface s = e + sig(ed)^a / lambda is an error: in the layer the step
+    leaves e = s ~ phi / 2, so its sized layer is K_w / (1000 lambda). With the rates' layer
+    K_w / 1000 the Panda sat 0.74 rad off under the step; sized, 0.07 rad, without chattering
+    more (the torque's total variation within 10 %)."""
+    arm = plants.robot("panda")
+    scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
+    tsmc = controllers.defaults("tsmc", arm)
+
+    def run(phi):
+        traj = jaxctrl.simulate(scn, controllers.make("tsmc", arm, phi=phi))
+        assert int(traj.status) == 0
+        error, tau = np.asarray(traj.error), np.asarray(traj.tau)
+        tail = np.sqrt((error[int(0.75 * len(error)):] ** 2).mean(axis=0)).max()
+        return tail, np.abs(np.diff(tau, axis=0)).sum()
+
+    (sized_tail, sized_tv), (rate_tail, rate_tv) = run(tsmc["phi"]), run(tsmc["K_w"] / 1000.0)
+    assert rate_tail > 0.5 and sized_tail < 0.1
+    assert sized_tv < 1.1 * rate_tv
 
 
 @pytest.mark.slow

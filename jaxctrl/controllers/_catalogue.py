@@ -27,6 +27,7 @@ from .neural import NeuralSlidingModeController
 from .observer import NNAO, Observed
 from .pid import PD, PID, Zero
 from ._registry import ControllerSpec
+from ._sized import INTEGRAL, SLOPE
 from .smc import SlidingModeController
 from .surfaces import (BacksteppingSurface, BacksteppingTerminalSurface,
                        IntegralBacksteppingSurface, LinearSurface, PIDSurface, TerminalSurface)
@@ -106,19 +107,19 @@ CATALOGUE: dict[str, ControllerSpec] = {
         gains=("lam", "K_w", "phi"), generic=dict(lam=10.0, K_w=50.0, phi=0.1),
         thesis={**_for(_OTDIRM, dict(lam=156.0, K_w=931.51, phi=0.1)),
                 **_for(("two_link", "three_link_planar"), dict(lam=9.25, K_w=315.7, phi=1.0))},
-        options=_SW, choices=_SW_CHOICE,
+        options=_SW, choices=_SW_CHOICE, sized_rates=dict(lam=SLOPE),
         build=_smc_builder(lambda g, o: LinearSurface(lam=g["lam"]), "smc")),
     "smcb": ControllerSpec(
         gains=("lam", "K_w", "phi"), generic=dict(lam=10.0, K_w=50.0, phi=0.05),
         thesis=_for(("two_link", "three_link_planar"), dict(lam=870.44, K_w=589.03, phi=0.0842)),
-        options=_SW, choices=_SW_CHOICE,
+        options=_SW, choices=_SW_CHOICE, sized_rates=dict(lam=SLOPE),
         build=_smc_builder(lambda g, o: LinearSurface(lam=g["lam"]), "smcb")),
     "bsmc": ControllerSpec(
         gains=("lam1", "K_w", "phi"), generic=dict(lam1=10.0, K_w=50.0, phi=0.05),
         thesis={**_for(_OTDIRM, dict(lam1=60.0, K_w=540.0, phi=0.004)),
                 "two_link_lab": dict(lam1=6.5042, K_w=1.0, phi=0.322),
                 **_for(_SINGLE, dict(lam1=4.32, K_w=257.25, phi=0.033))},
-        options=_SW, choices=_SW_CHOICE,
+        options=_SW, choices=_SW_CHOICE, sized_rates=dict(lam1=SLOPE),
         build=_smc_builder(lambda g, o: BacksteppingSurface(lam1=g["lam1"]), "bsmc")),
     "pidsmcb": ControllerSpec(
         gains=("Kp", "Ki", "Kd", "K_w", "phi"),
@@ -128,11 +129,12 @@ CATALOGUE: dict[str, ControllerSpec] = {
                 "three_link_planar": dict(Kp=[734.5, 747.2, 814.9], Ki=[780.2, 786.4, 631.5],
                                           Kd=[461.3, 106.1, 745.1], K_w=992.9, phi=0.1709)},
         options=_SW, choices=_SW_CHOICE, nonnegative=("Ki",),
+        sized_rates=dict(Kp=SLOPE, Ki=INTEGRAL),  # in units of K_d
         build=_smc_builder(lambda g, o: PIDSurface(Kp=g["Kp"], Ki=g["Ki"], Kd=g["Kd"]), "pidsmcb")),
     "ibsmc": ControllerSpec(
         gains=("lam1", "lam2", "K_w", "phi"), generic=dict(lam1=10.0, lam2=5.0, K_w=50.0, phi=0.05),
         thesis=_for(_OTDIRM, dict(lam1=100.0, lam2=20.0, K_w=970.0, phi=0.004)),
-        options={**_SW, **_PINV}, choices=_SW_CHOICE,
+        options={**_SW, **_PINV}, choices=_SW_CHOICE, sized_rates=dict(lam1=SLOPE, lam2=INTEGRAL),
         build=_smc_builder(lambda g, o: IntegralBacksteppingSurface(
             lam1=g["lam1"], lam2=g["lam2"], pinv_eps=o["pinv_eps"], joint_wise=o["joint_wise"]),
             "ibsmc")),
@@ -140,20 +142,22 @@ CATALOGUE: dict[str, ControllerSpec] = {
         gains=("lam", "omega1", "omega2", "K_w", "phi"),
         generic=dict(lam=10.0, **_TERMINAL, K_w=50.0, phi=0.1),
         thesis=_for(_OTDIRM, dict(lam=200.0, **_TERMINAL, K_w=440.0, phi=0.1)),
-        options={**_SW, "surface": "nonsingular"},
+        options={**_SW, "surface": "nonsingular"}, error_layer="lam",
         choices={**_SW_CHOICE, "surface": ("nonsingular", "printed")},
         build=_smc_builder(_terminal, "tsmc")),
     "btsmc": ControllerSpec(
         gains=("lam1", "lam2", "omega1", "omega2", "K_w", "phi"),
         generic=dict(lam1=10.0, lam2=10.0, **_TERMINAL, K_w=50.0, phi=0.1),
         thesis=_for(_OTDIRM, dict(lam1=980.0, lam2=100.0, **_TERMINAL, K_w=440.0, phi=0.1)),
-        options={**_SW, **_PINV}, choices=_SW_CHOICE, build=_smc_builder(_btsmc, "btsmc")),
+        options={**_SW, **_PINV}, choices=_SW_CHOICE, sized_rates=dict(lam1=SLOPE),
+        build=_smc_builder(_btsmc, "btsmc")),
     "ibtsmc": ControllerSpec(
         gains=("lam1", "lam2", "lam3", "omega1", "omega2", "K_w", "phi"),
         generic=dict(lam1=10.0, lam2=10.0, lam3=5.0, **_TERMINAL, K_w=50.0, phi=0.1),
         thesis=_for(_OTDIRM, dict(lam1=980.0, lam2=100.0, lam3=540.0, **_TERMINAL, K_w=440.0,
                                   phi=0.01)),
-        options={**_SW, **_PINV}, choices=_SW_CHOICE, build=_smc_builder(_ibtsmc, "ibtsmc")),
+        options={**_SW, **_PINV}, choices=_SW_CHOICE, sized_rates=dict(lam1=SLOPE, lam3=INTEGRAL),
+        build=_smc_builder(_ibtsmc, "ibtsmc")),
 }
 
 

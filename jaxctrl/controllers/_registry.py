@@ -7,8 +7,8 @@ anything is traced, and builds the controller on the plant's nominal model.
 Gain sets (`gains=`):
 - "default": the gains jaxctrl tuned itself on the thesis scenario where the printed ones do
   not track there (`data/tuned_gains.json`, with the command that produced them), else the
-  printed ones, else the generic ones, with K_w and phi sized to the arm's effort limits where
-  it carries them (an arm from its URDF, `_sized.py`);
+  printed ones, else the generic ones, with K_w, phi and the model-based laws' surface gains
+  sized to the arm's effort limits where it carries them (an arm from its URDF, `_sized.py`);
 - "thesis": the gains the thesis prints for this controller on this plant (an error where it
   prints none);
 - "generic": the documented generic defaults (they stabilise every plant without disturbance).
@@ -38,9 +38,15 @@ class ControllerSpec:
     nonnegative: tuple[str, ...] = ()  # gains allowed to be 0
     tuned: dict = dataclasses.field(default_factory=dict)  # plant name -> gains jaxctrl tuned
     doc: str = ""
+    # on an arm the thesis never tuned (`_sized.py`): the surface gains raised with K_w, and
+    # the gain that divides phi where the (default) surface is an error, not a rate
+    sized_rates: dict = dataclasses.field(default_factory=dict)
+    error_layer: str | None = None
 
-    def defaults_for(self, plant, gains: str = "default", owner: str = "controller") -> dict:
-        """The gain set `gains` ("default", "thesis", "generic") for this plant."""
+    def defaults_for(self, plant, gains: str = "default", owner: str = "controller",
+                     options: dict | None = None) -> dict:
+        """The gain set `gains` ("default", "thesis", "generic") for this plant; `options`
+        (the law's, where known) decide whether TSMC's surface is the nonsingular one."""
         check_choice(owner, "gains", gains, GAIN_SETS)
         plant_name = getattr(plant, "name", "")
         if gains == "generic":
@@ -53,7 +59,10 @@ class ControllerSpec:
                                  "or 'generic')")
             return dict(self.thesis[plant_name])
         if plant_name not in self.thesis and plant_name not in self.tuned:
-            return sized_to_arm(dict(self.generic), plant)
+            # TSMC's printed surface s = ed + sig(e)^a / lambda is a rate, like the others
+            error_layer = (self.error_layer if (options or {}).get("surface", "nonsingular")
+                           == "nonsingular" else None)
+            return sized_to_arm(dict(self.generic), plant, self.sized_rates, error_layer)
         printed = self.thesis.get(plant_name, self.generic)
         return {**printed, **self.tuned.get(plant_name, {})}
 
@@ -65,12 +74,6 @@ def build(name: str, spec: ControllerSpec, plant, kwargs: dict, gains: str = "de
     owner = f"controller {name!r}"
     check_unknown(owner, kwargs, (*spec.gains, *spec.options))
     n = plant.n_dof
-    defaults = spec.defaults_for(plant, gains, owner)
-    gains = {}
-    for gain in spec.gains:
-        value = per_joint(owner, gain, kwargs.get(gain, defaults[gain]), n)
-        (check_nonnegative if gain in spec.nonnegative else check_positive)(owner, gain, value)
-        gains[gain] = value
     options = {}
     for option, default in spec.options.items():
         value = kwargs.get(option, default)
@@ -81,4 +84,10 @@ def build(name: str, spec: ControllerSpec, plant, kwargs: dict, gains: str = "de
             raise ValueError(f"{owner}: parameter 'disturbance_feedforward' must be None or an "
                              f"AbstractDisturbance, got {value!r}")
         options[option] = value
+    defaults = spec.defaults_for(plant, gains, owner, options)
+    gains = {}
+    for gain in spec.gains:
+        value = per_joint(owner, gain, kwargs.get(gain, defaults[gain]), n)
+        (check_nonnegative if gain in spec.nonnegative else check_positive)(owner, gain, value)
+        gains[gain] = value
     return spec.build(plant.nominal_model, gains, options)

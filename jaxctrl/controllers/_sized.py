@@ -1,4 +1,4 @@
-"""Default corrective gains sized to an arm that the thesis never tuned (an arm from its URDF).
+"""Default gains sized to an arm that the thesis never tuned (an arm from its URDF).
 
 The sliding-mode laws reject a matched disturbance d when their corrective gain dominates it,
 the reaching condition of (2.16)-(2.18): with K = K_w D(q), s_dot = -K_w f(s / phi) - D^-1 d, so
@@ -12,7 +12,21 @@ the "default" gain set raises the generic K_w to
 
 and the boundary layer phi to K_w / LAYER_RATE, so that the layer's rate K_w / phi stays one the
 1 ms step of joint_tracking resolves (2000 /s already makes RK4's closed loop oscillate on the
-Panda). Generic gains ("generic") stay as documented; printed or tuned gains are never changed.
+Panda).
+
+Inside the layer the step still leaves s = phi atanh(|D^-1 d| / K_w), about phi / 2 on the
+joint the step pushes hardest, and on a surface s = ed + lambda e that is an error of s / lambda:
+with the generic lambda = 10 /s, 0.07 rad on the Panda and 1 rad on the UR10. So the laws whose
+surface has a linear slope (`rates`: SMC, SMCB, BSMC, IBSMC, BTSMC, IBTSMC, PIDSMCB) raise it to
+SURFACE_RATE, a quarter of the layer's rate (the surface's pole at 250 /s, the layer's at
+1000 /s, both resolved by the step), and their integral gains to SURFACE_RATE * INTEGRAL_RATE
+(the integral's zero at about 10 /s), in units of K_d for PIDSMCB: the step then leaves
+mm or less. TSMC's nonsingular surface s = e + sig(ed)^a / lambda is itself an error, so its
+layer is divided by lambda instead (`error_layer`): a larger lambda there makes the law chatter.
+The neural variants keep the generic surface: their networks learn the step, and a thinner layer
+or a steeper surface measured worse tail errors on them.
+
+Generic gains ("generic") stay as documented; printed or tuned gains are never changed.
 """
 
 from __future__ import annotations
@@ -22,11 +36,20 @@ import numpy as np
 STEP_FRACTION = 0.1  # the joint_tracking step, a fraction of each effort limit
 MARGIN = 2.0  # K_w over the step's largest joint acceleration
 LAYER_RATE = 1000.0  # 1/s: K_w / phi
+SURFACE_RATE = 250.0  # 1/s: the slope lambda of a linear surface
+INTEGRAL_RATE = 10.0  # 1/s: an integral gain over the slope
+
+# what a law's sized gains are, in units of K_d where the law has K_d (PIDSMCB)
+SLOPE = SURFACE_RATE
+INTEGRAL = SURFACE_RATE * INTEGRAL_RATE
 
 
-def sized_to_arm(gains: dict, plant) -> dict:
-    """`gains` with K_w and phi sized to `plant`'s effort limits (module doc), where the plant
-    carries `effort_accelerations` and the law has both gains; else `gains` unchanged."""
+def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None
+                 ) -> dict:
+    """`gains` with K_w, phi and the surface gains `rates` (name -> value, times K_d where the
+    law has it) sized to `plant`'s effort limits (module doc), where the plant carries
+    `effort_accelerations` and the law has K_w and phi; else `gains` unchanged. `error_layer`:
+    the gain phi is divided by, for a surface that is an error rather than a rate."""
     accelerations = getattr(plant, "effort_accelerations", None)
     if accelerations is None or "K_w" not in gains or "phi" not in gains:
         return gains
@@ -34,4 +57,8 @@ def sized_to_arm(gains: dict, plant) -> dict:
     K_w = MARGIN * STEP_FRACTION * max(accelerations) * scale
     if K_w <= float(np.max(gains["K_w"])):
         return gains
-    return {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), K_w / LAYER_RATE)}
+    layer = K_w / LAYER_RATE / (float(np.max(gains[error_layer])) if error_layer else 1.0)
+    sized = {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), layer)}
+    for name, value in (rates or {}).items():
+        sized[name] = max(float(np.max(gains[name])), value * scale)
+    return sized
