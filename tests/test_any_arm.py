@@ -227,7 +227,16 @@ def test_default_gains_are_sized_to_the_arm():
                                tsmc["K_w"] / 1000.0, rtol=1e-12)
     nnsmc = controllers.defaults("nnsmc", arm)
     assert nnsmc["lam"] == 10.0 and nnsmc["K_w"] == sized["K_w"]
-    assert controllers.defaults("pd", arm) == controllers.defaults("pd", arm, "generic")
+    # computed torque: PD's error dynamics a double pole at 250 /s, PID's a third at 10 /s
+    pd, pid = controllers.defaults("pd", arm), controllers.defaults("pid", arm)
+    assert pd == dict(Kp=250.0 ** 2, Kd=500.0)
+    np.testing.assert_allclose(np.poly([-250.0, -250.0, -10.0])[1:],
+                               [pid["Kd"], pid["Kp"], pid["Ki"]], rtol=1e-12)
+    # an arm without effort limits keeps every generic gain
+    pendulum = plants.robot("double_pendulum")
+    for name in ("pd", "pid", "smcb", "pidsmcb", "tsmc"):
+        assert controllers.defaults(name, pendulum) == controllers.defaults(name, pendulum,
+                                                                            "generic")
 
 
 def test_sized_gains_reject_the_step_where_generic_gains_do_not():
@@ -243,6 +252,23 @@ def test_sized_gains_reject_the_step_where_generic_gains_do_not():
     assert max(generic["tail_rms"]) > 0.5 and not generic["tracks"]
     assert sized["tracks"] and max(sized["tail_rms"]) < 1e-2
     assert max(sized["peak_torque"]) < 87.0  # inside the effort limits: never saturated
+
+
+@pytest.mark.parametrize("name, generic_tail, sized_tail", [("pd", 1.0, 2e-2), ("pid", 0.1, 1e-3)])
+def test_sized_computed_torque_holds_the_step(name, generic_tail, sized_tail):
+    """PD and PID on the Panda under the 10 % step: the generic gains (K_p = 100, 300) let the
+    fingers (10 N on 15 g) and the wrist run off; sized, PD holds them to 1 cm (e = D^-1 d /
+    K_p) and PID's integral removes the rest."""
+    arm = plants.robot("panda")
+    scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
+
+    def tail(gains):
+        traj = jaxctrl.simulate(scn, controllers.make(name, arm, gains=gains))
+        assert int(traj.status) == 0
+        error = np.asarray(traj.error)
+        return np.sqrt((error[int(0.75 * len(error)):] ** 2).mean(axis=0)).max()
+
+    assert tail("generic") > generic_tail and tail("default") < sized_tail
 
 
 def test_sized_tsmc_layer_is_an_error():

@@ -40,9 +40,11 @@ def test_every_model_based_controller_tracks_a_four_joint_urdf_arm(four_joint_sc
     assert int(traj.status) == 0
     error = np.abs(np.asarray(traj.error))
     assert error[0].max() == pytest.approx(_OFFSET, rel=1e-9)
-    # from 0.05 rad to below 0.02 rad on every joint over the last 0.2 s (measured: below 1e-3
-    # for PD and SMCB, 1.3e-2 for NNTSMC, whose network is still adapting)
-    assert error[-20:].max() < 2e-2, error[-20:].max(axis=0)
+    # from 0.05 rad to below 1e-4 rad on every joint over the last 0.2 s for the laws with
+    # sized surfaces (measured: 4e-10 for PD, 2e-9 for SMCB, 2.4e-6 for IBTSMC), below 2e-2 for
+    # the neural ones on the generic surfaces (1.3e-2 for NNTSMC, its network still adapting)
+    bound = 2e-2 if name.startswith("nn") else 1e-4
+    assert error[-20:].max() < bound, error[-20:].max(axis=0)
 
 
 @pytest.mark.parametrize("name", _SCHEDULED)

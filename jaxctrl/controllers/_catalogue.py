@@ -27,7 +27,7 @@ from .neural import NeuralSlidingModeController
 from .observer import NNAO, Observed
 from .pid import PD, PID, Zero
 from ._registry import ControllerSpec
-from ._sized import INTEGRAL, SLOPE
+from ._sized import INTEGRAL, PD_GAINS, PID_GAINS, SLOPE
 from .smc import SlidingModeController
 from .surfaces import (BacksteppingSurface, BacksteppingTerminalSurface,
                        IntegralBacksteppingSurface, LinearSurface, PIDSurface, TerminalSurface)
@@ -93,7 +93,7 @@ CATALOGUE: dict[str, ControllerSpec] = {
     "pd": ControllerSpec(
         gains=("Kp", "Kd"), generic=dict(Kp=100.0, Kd=20.0),
         thesis=_for(_SINGLE, dict(Kp=0.015, Kd=15.82)),
-        options=dict(disturbance_feedforward=None),
+        options=dict(disturbance_feedforward=None), sized_rates=PD_GAINS,
         build=lambda m, g, o: PD(model=m, disturbance_feedforward=o["disturbance_feedforward"], **g)),
     "pid": ControllerSpec(
         gains=("Kp", "Ki", "Kd"), generic=dict(Kp=300.0, Ki=1000.0, Kd=30.0),
@@ -101,7 +101,7 @@ CATALOGUE: dict[str, ControllerSpec] = {
                 "two_link": dict(Kp=[814.9, 380.2], Ki=[631.5, 427.6], Kd=[745.1, 169.7]),
                 "three_link_planar": dict(Kp=[627.3, 380.2, 516.2], Ki=[631.5, 427.6, 520.4],
                                           Kd=[745.1, 169.7, 871.2])},
-        options=dict(disturbance_feedforward=None), nonnegative=("Ki",),
+        options=dict(disturbance_feedforward=None), nonnegative=("Ki",), sized_rates=PID_GAINS,
         build=lambda m, g, o: PID(model=m, disturbance_feedforward=o["disturbance_feedforward"], **g)),
     "smc": ControllerSpec(
         gains=("lam", "K_w", "phi"), generic=dict(lam=10.0, K_w=50.0, phi=0.1),

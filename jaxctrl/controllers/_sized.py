@@ -26,6 +26,11 @@ layer is divided by lambda instead (`error_layer`): a larger lambda there makes 
 The neural variants keep the generic surface: their networks learn the step, and a thinner layer
 or a steeper surface measured worse tail errors on them.
 
+The computed-torque laws have no corrective gain: PD leaves e = D^-1 d / K_p, PID none in the
+end. Where the step's accelerations outgrow the generic sliding-mode K_w (`UNSIZED_REACH`), PD's
+error dynamics get a double pole at SURFACE_RATE (K_p = r^2, K_d = 2 r) and PID's a third at
+INTEGRAL_RATE (K_d = 2 r + i, K_p = r^2 + 2 r i, K_i = r^2 i).
+
 Generic gains ("generic") stay as documented; printed or tuned gains are never changed.
 """
 
@@ -39,26 +44,37 @@ LAYER_RATE = 1000.0  # 1/s: K_w / phi
 SURFACE_RATE = 250.0  # 1/s: the slope lambda of a linear surface
 INTEGRAL_RATE = 10.0  # 1/s: an integral gain over the slope
 
-# what a law's sized gains are, in units of K_d where the law has K_d (PIDSMCB)
+UNSIZED_REACH = 50.0  # 1/s^2: the generic K_w; a step that needs less leaves the generic gains
+
+# what a law's sized gains are, in units of K_d where the law has K_d and K_w (PIDSMCB)
 SLOPE = SURFACE_RATE
 INTEGRAL = SURFACE_RATE * INTEGRAL_RATE
+_r, _i = SURFACE_RATE, INTEGRAL_RATE
+PD_GAINS = dict(Kp=_r ** 2, Kd=2.0 * _r)
+PID_GAINS = dict(Kp=_r ** 2 + 2.0 * _r * _i, Ki=_r ** 2 * _i, Kd=2.0 * _r + _i)
 
 
 def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None
                  ) -> dict:
-    """`gains` with K_w, phi and the surface gains `rates` (name -> value, times K_d where the
-    law has it) sized to `plant`'s effort limits (module doc), where the plant carries
-    `effort_accelerations` and the law has K_w and phi; else `gains` unchanged. `error_layer`:
-    the gain phi is divided by, for a surface that is an error rather than a rate."""
+    """`gains` sized to `plant`'s effort limits (module doc) where the plant carries
+    `effort_accelerations`: K_w and phi where the law has them, and the gains `rates` (name ->
+    value, times K_d where the law has K_d and K_w); else `gains` unchanged. `error_layer`: the
+    gain phi is divided by, for a surface that is an error rather than a rate."""
     accelerations = getattr(plant, "effort_accelerations", None)
-    if accelerations is None or "K_w" not in gains or "phi" not in gains:
+    if accelerations is None:
         return gains
-    scale = float(np.max(gains["Kd"])) if "Kd" in gains else 1.0
-    K_w = MARGIN * STEP_FRACTION * max(accelerations) * scale
-    if K_w <= float(np.max(gains["K_w"])):
+    reach = MARGIN * STEP_FRACTION * max(accelerations)
+    if "K_w" in gains and "phi" in gains:
+        scale = float(np.max(gains["Kd"])) if "Kd" in gains else 1.0
+        K_w = reach * scale
+        if K_w <= float(np.max(gains["K_w"])):
+            return gains
+        layer = K_w / LAYER_RATE / (float(np.max(gains[error_layer])) if error_layer else 1.0)
+        sized = {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), layer)}
+    elif rates and reach > UNSIZED_REACH:
+        scale, sized = 1.0, dict(gains)
+    else:
         return gains
-    layer = K_w / LAYER_RATE / (float(np.max(gains[error_layer])) if error_layer else 1.0)
-    sized = {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), layer)}
     for name, value in (rates or {}).items():
         sized[name] = max(float(np.max(gains[name])), value * scale)
     return sized
