@@ -13,6 +13,7 @@ from . import metrics as metrics
 from . import plants as plants
 from . import references as references
 from . import scenarios as scenarios
+from . import step_size as step_size
 from .fast_paths import compiler_options as compiler_options
 from .friction import Friction as Friction
 from .scenarios import Scenario as Scenario

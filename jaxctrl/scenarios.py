@@ -13,13 +13,15 @@ takes seconds; `make(name, t1=30.0, dt=1e-4)` gives the thesis's grid.
 | otdirm_ch4       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0           | 5, 1e-4    |
 | otdirm_ch5       | otdirm              | [sin t, cos t, cos t]  | [5, .5, .5] sin 5t             | [.9, .1, .1], 0 (reading 15)| 5, 1e-4    |
 | two_link_lab     | two_link_lab        | [sin t, cos t]         | [.5, .55] sin 5t               | [0, 1], [1, 0]            | 5, 1e-3    |
-| joint_tracking   | any arm (`plant=`)  | sinusoids in the limits| 10 % of each effort limit at 1 s| q_d(0), 0                | 5, 1e-3    |
+| joint_tracking   | any arm (`plant=`)  | sinusoids in the limits| 10 % of each effort limit at 1 s| q_d(0), qd_d(0)          | 5, 1e-3 (*)|
 
 `joint_tracking` fits any arm (`make("joint_tracking", plant=jaxctrl.plants.robot("panda"))`):
 per joint q_d = middle of the position range + a sin(t + phase), a = a quarter of the range, at
 most 0.5 rad (or m) and half the velocity limit; phases alternate sin, cos; the torque is
 saturated at the URDF's effort limits (`torque_limit=False`: unsaturated); the step is a
-percentage of each joint's effort limit.
+percentage of each joint's effort limit. (*) The step is 1 ms unless the arm's own joint damping
+is stiff at it: then the largest of 5e-4, 2e-4, 1e-4, ... s that damps it
+(`jaxctrl.step_size.friction_step`: the xArm7 gets 1e-4 s, the Z1 5e-4 s); `dt=` overrides.
 
 Choices the thesis leaves open (readings 10 and 15, docs/thesis-readings.md): the single link's maximum
 operating torque (1 N m here) and its unit-step reference; the 2-DOF arm's reference and initial
@@ -61,6 +63,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import plants as _plants
+from . import step_size as _step_size
 from ._custom_types import Array
 from ._validation import check_choice, check_positive, check_unknown, is_concrete
 from .disturbances import (
@@ -197,7 +200,8 @@ def _joint_tracking(plant=None):
     """Any arm within its limits (`plants.from_urdf`): per joint a sinusoid of 1 rad/s about the
     middle of the position range, its amplitude a quarter of the range, at most 0.5 (rad or m)
     and at most half the velocity limit, started on it (q0, qd0 = q_d(0), qd_d(0)); a 10 % step of the effort limit from 1 s; the torque
-    saturated at the effort limits."""
+    saturated at the effort limits; dt 1 ms, or finer where the arm's joint damping is stiff
+    (`step_size.friction_step`)."""
     if plant is None:
         raise ValueError("scenario 'joint_tracking': parameter 'plant' is required (an arm, e.g. "
                          "jaxctrl.plants.from_urdf(path) or jaxctrl.plants.robot('panda'), or a "
@@ -214,7 +218,7 @@ def _joint_tracking(plant=None):
     velocity = np.asarray(getattr(plant, "velocity_limits", nan), dtype=float)
     effort = np.asarray(getattr(plant, "effort_limits", nan), dtype=float)
     limited = np.isfinite(lower) & np.isfinite(upper)
-    centre = np.where(limited, 0.5 * (lower + upper), 0.0)
+    centre = _step_size.middle_of_ranges(plant)
     amplitude = np.where(limited, 0.25 * (upper - lower), _TRACKING_AMPLITUDE)
     amplitude = np.minimum(amplitude, _TRACKING_AMPLITUDE)
     amplitude = np.where(np.isfinite(velocity),
@@ -227,7 +231,8 @@ def _joint_tracking(plant=None):
     # reference is a transient that saturates the Panda's joints under any corrective gain
     # that also rejects the step
     spec = dict(plant=plant, reference=reference, q0=centre + amplitude * np.sin(phases),
-                qd0=amplitude * _TRACKING_OMEGA * np.cos(phases), t1=5.0, dt=1e-3, step_percent=10.0, step_of=effort,
+                qd0=amplitude * _TRACKING_OMEGA * np.cos(phases), t1=5.0,
+                dt=_step_size.friction_step(plant, centre), step_percent=10.0, step_of=effort,
                 max_torque=float(effort.max()) if effort.any() else None)
     if np.all(effort > 0):
         spec["torque_limit"] = effort
