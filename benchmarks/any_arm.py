@@ -7,7 +7,9 @@ the CLI splits the CPU and `tune` a population), beside:
 - the thesis's 2-DOF arm with SMCB (`two_link_ch3`), the same steps;
 - MuJoCo's C simulator (`mj_step`, RK4, 1 ms, contacts and the joint-limit constraints off: the
   plant's rigid-body dynamics, nothing more) from a Python loop, per core, times the core count
-  (what a process per core reaches); `--mujoco-limits` keeps the limits' constraint solver on;
+  (what a process per core reaches), and in MuJoCo's own threaded rollout (`mujoco.rollout`,
+  one thread per core, no Python between steps); `--mujoco-limits` keeps the limits'
+  constraint solver on;
 - Pinocchio's C++ `aba` from a Python loop, four calls per RK4 step, per core times the cores;
 - MJX on the CPU (`--mjx-sizes 1,64`: its batched step is slow on the CPU), a vmapped
   `lax.scan` of `mjx.step`, against jaxctrl at the same N.
@@ -164,6 +166,24 @@ def mujoco_rate(model, steps=2000):
     return steps / _best(loop)
 
 
+def mujoco_threads_rate(model, threads, batch=256, steps=50):
+    """MuJoCo's own threaded rollout (`mujoco.rollout`, one thread per core, no Python in
+    the loop): total steps/s of `batch` rollouts of `steps` steps on `threads` threads."""
+    import mujoco
+    from mujoco import rollout
+
+    data = mujoco.MjData(model)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    initial = np.tile(state, (batch, 1))
+    control = np.zeros((batch, steps, model.nu))
+    datas = [mujoco.MjData(model) for _ in range(threads)]  # one per thread
+    run = lambda: rollout.rollout(model, datas, initial, control,  # noqa: E731
+                                  persistent_pool=True)
+    return batch * steps / _best(run)
+
+
 def pinocchio_rate(path, steps=2000):
     """Pinocchio's aba from a Python loop, four per RK4 step: steps/s on one core."""
     import pinocchio as pin
@@ -222,12 +242,14 @@ def main():
 
     model = mujoco_model(path, limits=args.mujoco_limits)
     results["mujoco_limits"] = args.mujoco_limits
-    anchors = {"mujoco": [], "pinocchio": []}
+    anchors = {"mujoco": [], "mujoco_threads": [], "pinocchio": []}
 
     def measure_anchors():
         anchors["mujoco"].append(mujoco_rate(model))
+        anchors["mujoco_threads"].append(mujoco_threads_rate(model, cores))
         anchors["pinocchio"].append(pinocchio_rate(path))
-        print(f"MuJoCo C mj_step: {anchors['mujoco'][-1] / 1e3:.1f} k steps/s per core; "
+        print(f"MuJoCo C mj_step: {anchors['mujoco'][-1] / 1e3:.1f} k steps/s per core, "
+              f"{anchors['mujoco_threads'][-1] / 1e3:.1f} k on {cores} threads (rollout); "
               f"Pinocchio aba x4: {anchors['pinocchio'][-1] / 1e3:.1f} k", flush=True)
 
     measure_anchors()
@@ -243,6 +265,7 @@ def main():
         print(f"N={n}: " + ", ".join(f"{k} {v:.3g}" for k, v in row.items()), flush=True)
     # every row against the fastest anchor rate measured in the run
     results["mujoco_steps_per_s_per_core"] = max(anchors["mujoco"])
+    results["mujoco_threads_steps_per_s"] = max(anchors["mujoco_threads"])
     results["pinocchio_rk4_steps_per_s_per_core"] = max(anchors["pinocchio"])
     results["anchor_rates"] = anchors
     for n, row in results["sizes"].items():
@@ -256,8 +279,10 @@ def main():
                 f"{row['vs_pinocchio_per_core']:.2f} x Pinocchio on one core")
         if "panda_all_devices" in row:
             row["vs_mujoco_all_cores"] = row["panda_all_devices"] / (mujoco * cores)
+            row["vs_mujoco_threads"] = row["panda_all_devices"] / results["mujoco_threads_steps_per_s"]
             row["vs_pinocchio_all_cores"] = row["panda_all_devices"] / (pinocchio * cores)
-            line += (f"; {devices} devices {row['vs_mujoco_all_cores']:.2f} x MuJoCo C, "
+            line += (f"; {devices} devices {row['vs_mujoco_all_cores']:.2f} x MuJoCo C "
+                     f"({row['vs_mujoco_threads']:.2f} x its {cores}-thread rollout), "
                      f"{row['vs_pinocchio_all_cores']:.2f} x Pinocchio (on {cores} cores)")
         print(line)
     results["mjx"] = {}
