@@ -239,6 +239,20 @@ def test_default_gains_are_sized_to_the_arm():
                                                                             "generic")
 
 
+def test_sized_layer_follows_the_arms_step():
+    """The xArm7's wrist damping takes joint_tracking to 1e-4 s; there the sized model-based
+    layers run at 1e4 /s (K_w / phi, ten times the 1 ms rate; TSMC's divided by lambda as on the
+    Panda), which cuts the step's error tenfold; the neural laws keep 1000 /s."""
+    arm = plants.robot("xarm7")
+    assert scenarios.make("joint_tracking", plant=arm).dt == 1e-4
+    smcb, tsmc = controllers.defaults("smcb", arm), controllers.defaults("tsmc", arm)
+    np.testing.assert_allclose(smcb["phi"], smcb["K_w"] / 1e4, rtol=1e-12)
+    np.testing.assert_allclose(tsmc["phi"], tsmc["K_w"] / (1e4 * tsmc["lam"]), rtol=1e-12)
+    nnsmc = controllers.defaults("nnsmc", arm)
+    assert nnsmc["K_w"] == smcb["K_w"]
+    np.testing.assert_allclose(nnsmc["phi"], nnsmc["K_w"] / 1000.0, rtol=1e-12)
+
+
 def test_sized_gains_reject_the_step_where_generic_gains_do_not():
     """The Panda under the 10 % effort step (fingers: 10 N on 15 g): the generic SMCB saturates
     and loses the arm; the sized default tracks (tail RMS < 1e-2 on every joint, `tune.tracking`;

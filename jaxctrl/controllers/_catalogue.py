@@ -242,14 +242,15 @@ def _variant_specs():
         choices = dict(_SW_CHOICE, **({"surface": ("nonsingular", "printed")} if base == "tsmc" else {}))
         specs["nn" + base] = ControllerSpec(
             gains=(*law_gains, "k1", "B"), generic=generic, thesis=thesis,
-            options=nn_options, choices=choices, build=_neural_builder(base))
+            options=nn_options, choices=choices, build=_neural_builder(base),
+            layer_per_step=False)
         specs["nnao" + base] = ControllerSpec(
             gains=(*law_gains, "k1", "B", *_NNAO), generic=generic | _NNAO,
             thesis={plant: gains | _NNAO for plant, gains in thesis.items()},
             options=dict(_NNAO_OPTIONS, **({"surface": "nonsingular"} if base == "tsmc" else {})),
             choices=dict(choices, observer_form=("realisable", "printed"),
                          law_form=("jaxctrl", "printed")),
-            build=_observer_builder(base))
+            build=_observer_builder(base), layer_per_step=False)
     return specs
 
 

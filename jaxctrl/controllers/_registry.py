@@ -42,6 +42,7 @@ class ControllerSpec:
     # the gain that divides phi where the (default) surface is an error, not a rate
     sized_rates: dict = dataclasses.field(default_factory=dict)
     error_layer: str | None = None
+    layer_per_step: bool = True  # the sized layer's rate follows the arm's step (neural: no)
 
     def defaults_for(self, plant, gains: str = "default", owner: str = "controller",
                      options: dict | None = None) -> dict:
@@ -62,7 +63,8 @@ class ControllerSpec:
             # TSMC's printed surface s = ed + sig(e)^a / lambda is a rate, like the others
             error_layer = (self.error_layer if (options or {}).get("surface", "nonsingular")
                            == "nonsingular" else None)
-            return sized_to_arm(dict(self.generic), plant, self.sized_rates, error_layer)
+            return sized_to_arm(dict(self.generic), plant, self.sized_rates, error_layer,
+                                self.layer_per_step)
         printed = self.thesis.get(plant_name, self.generic)
         return {**printed, **self.tuned.get(plant_name, {})}
 

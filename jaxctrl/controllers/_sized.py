@@ -10,21 +10,26 @@ the "default" gain set raises the generic K_w to
     K_w = MARGIN * STEP_FRACTION * max_i |D(q_c)^-1 u|_i     (times K_d for PIDSMCB, whose
                                                               corrective term is D K_d^-1 K_w f)
 
-and the boundary layer phi to K_w / LAYER_RATE, so that the layer's rate K_w / phi stays one the
-1 ms step of joint_tracking resolves (2000 /s already makes RK4's closed loop oscillate on the
-Panda).
+and the boundary layer phi to K_w / (LAYER_RATE * 1 ms / dt), so that the layer's rate K_w / phi
+stays one the step dt of joint_tracking resolves: 1000 /s at 1 ms (2000 /s already makes RK4's
+closed loop oscillate on the Panda), and in proportion on an arm whose joint damping takes a
+finer step (`step_size.friction_step`: the xArm7's 1e-4 s gives 1e4 /s, which cuts the layer's
+offset below, and the error it leaves, tenfold).
 
 Inside the layer the step still leaves s = phi atanh(|D^-1 d| / K_w), about phi / 2 on the
 joint the step pushes hardest, and on a surface s = ed + lambda e that is an error of s / lambda:
 with the generic lambda = 10 /s, 0.07 rad on the Panda and 1 rad on the UR10. So the laws whose
 surface has a linear slope (`rates`: SMC, SMCB, BSMC, IBSMC, BTSMC, IBTSMC, PIDSMCB) raise it to
-SURFACE_RATE, a quarter of the layer's rate (the surface's pole at 250 /s, the layer's at
-1000 /s, both resolved by the step), and their integral gains to SURFACE_RATE * INTEGRAL_RATE
-(the integral's zero at about 10 /s), in units of K_d for PIDSMCB: the step then leaves
-mm or less. TSMC's nonsingular surface s = e + sig(ed)^a / lambda is itself an error, so its
-layer is divided by lambda instead (`error_layer`): a larger lambda there makes the law chatter.
-The neural variants keep the generic surface: their networks learn the step, and a thinner layer
-or a steeper surface measured worse tail errors on them.
+SURFACE_RATE, a quarter of the layer's rate at 1 ms (the surface's pole at 250 /s, the layer's
+at 1000 /s or more, both resolved by the step), and their integral gains to
+SURFACE_RATE * INTEGRAL_RATE (the integral's zero at about 10 /s), in units of K_d for PIDSMCB:
+the step then leaves mm or less. TSMC's nonsingular surface s = e + sig(ed)^a / lambda is itself
+an error, so its layer is divided by lambda instead (`error_layer`): a larger lambda there makes
+the law chatter (on the Panda lambda = 100 cut the step's error tenfold, to 7 mm, at 2.7 times
+the torque's total variation).
+The neural variants keep the generic surface and the 1 ms layer rate: their networks learn the
+step, and a thinner layer or a steeper surface measured worse tail errors on them
+(`layer_per_step=False`).
 
 The computed-torque laws have no corrective gain: PD leaves e = D^-1 d / K_p, PID none in the
 end. Where the step's accelerations outgrow the generic sliding-mode K_w (`UNSIZED_REACH`), PD's
@@ -38,9 +43,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..step_size import friction_step
+
 STEP_FRACTION = 0.1  # the joint_tracking step, a fraction of each effort limit
 MARGIN = 2.0  # K_w over the step's largest joint acceleration
-LAYER_RATE = 1000.0  # 1/s: K_w / phi
+LAYER_RATE = 1000.0  # 1/s: K_w / phi at the 1 ms step
+LAYER_STEP = 1e-3  # s: the step LAYER_RATE is for
 SURFACE_RATE = 250.0  # 1/s: the slope lambda of a linear surface
 INTEGRAL_RATE = 10.0  # 1/s: an integral gain over the slope
 
@@ -54,12 +62,19 @@ PD_GAINS = dict(Kp=_r ** 2, Kd=2.0 * _r)
 PID_GAINS = dict(Kp=_r ** 2 + 2.0 * _r * _i, Ki=_r ** 2 * _i, Kd=2.0 * _r + _i)
 
 
-def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None
-                 ) -> dict:
+def layer_rate(plant, per_step: bool = True) -> float:
+    """K_w / phi of a sized law on `plant`: LAYER_RATE, times LAYER_STEP / dt for the step dt
+    that `joint_tracking` takes on the arm (`step_size.friction_step`) where `per_step`."""
+    return LAYER_RATE * (LAYER_STEP / friction_step(plant, default=LAYER_STEP) if per_step else 1.0)
+
+
+def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None,
+                 layer_per_step: bool = True) -> dict:
     """`gains` sized to `plant`'s effort limits (module doc) where the plant carries
     `effort_accelerations`: K_w and phi where the law has them, and the gains `rates` (name ->
     value, times K_d where the law has K_d and K_w); else `gains` unchanged. `error_layer`: the
-    gain phi is divided by, for a surface that is an error rather than a rate."""
+    gain phi is divided by, for a surface that is an error rather than a rate. `layer_per_step`:
+    the layer's rate follows the arm's step (`layer_rate`)."""
     accelerations = getattr(plant, "effort_accelerations", None)
     if accelerations is None:
         return gains
@@ -69,7 +84,8 @@ def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str
         K_w = reach * scale
         if K_w <= float(np.max(gains["K_w"])):
             return gains
-        layer = K_w / LAYER_RATE / (float(np.max(gains[error_layer])) if error_layer else 1.0)
+        divisor = float(np.max(gains[error_layer])) if error_layer else 1.0
+        layer = K_w / layer_rate(plant, layer_per_step) / divisor
         sized = {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), layer)}
     elif rates and reach > UNSIZED_REACH:
         scale, sized = 1.0, dict(gains)
