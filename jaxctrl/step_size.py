@@ -39,16 +39,13 @@ def middle_of_ranges(plant) -> np.ndarray:
     return np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
 
 
-def friction_rate(plant, q=None) -> float:
-    """The rate (1/s) of the arm's fastest friction mode at q (default: the middle of the
-    ranges): the largest eigenvalue of D(q)^-1 B, B = dF/dqd at qd = 0, symmetrised. 0 for a
-    frictionless arm; NaN where it cannot be evaluated (traced parameters, a singular D)."""
-    n = plant.n_dof
+def damping_rate(plant, B, q=None) -> float:
+    """The rate (1/s) of the fastest mode a velocity feedback -B qd gives the arm at q (default:
+    the middle of the ranges): the largest eigenvalue of D(q)^-1 B, B symmetrised. NaN where it
+    cannot be evaluated (traced parameters, a singular D)."""
     q = middle_of_ranges(plant) if q is None else np.asarray(q, dtype=float)
     try:
-        B = np.asarray(jax.jacfwd(plant.friction)(jnp.zeros(n)), dtype=float)
-        if not np.any(B):
-            return 0.0
+        B = np.asarray(B, dtype=float)
         D = np.asarray(plant.mass_matrix(jnp.asarray(q)), dtype=float)
         L = np.linalg.cholesky(0.5 * (D + D.T))
         # D^-1 B is similar to L^-1 B L^-T, symmetric for a symmetric B
@@ -58,6 +55,17 @@ def friction_rate(plant, q=None) -> float:
             np.linalg.LinAlgError):
         return float("nan")
     return rate if np.isfinite(rate) else float("nan")
+
+
+def friction_rate(plant, q=None) -> float:
+    """The rate (1/s) of the arm's fastest friction mode at q (default: the middle of the
+    ranges): `damping_rate` with B = dF/dqd at qd = 0. 0 for a frictionless arm; NaN where it
+    cannot be evaluated (traced parameters, a singular D)."""
+    try:
+        B = np.asarray(jax.jacfwd(plant.friction)(jnp.zeros(plant.n_dof)), dtype=float)
+    except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        return float("nan")
+    return damping_rate(plant, B, q) if np.any(B) else 0.0
 
 
 def friction_step(plant, q=None, default: float = 1e-3) -> float:

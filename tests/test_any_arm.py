@@ -253,6 +253,37 @@ def test_sized_layer_follows_the_arms_step():
     np.testing.assert_allclose(nnsmc["phi"], nnsmc["K_w"] / 1000.0, rtol=1e-12)
 
 
+def test_neural_damping_gain_and_observer_are_sized():
+    """The neural laws' k1 s is a velocity feedback of rate k1 lambda_max(D^-1): on the UR10
+    (last wrist 5e-4 kg m^2) the generic k1 = 2.5 gives 4950 /s, and the observer variant
+    diverges at 1 ms before the step; sized, k1 = 1000 /s / lambda_max(D(q_c)^-1) (numpy here).
+    Its NNAO, at the generic Lambda1 = Lambda3 = 200, then misses the step's D^-1 d / Lambda2 on
+    the wrist (0.25 rad); sized to 1000 /s the law holds the step to about 1 cm. The Panda
+    (153 /(kg m^2)) keeps k1 = 2.5; the printed law form, whose linear gain is Lambda3, and an
+    arm without effort limits keep the generic observer."""
+    arm = plants.robot("ur10")
+    lower, upper = np.asarray(arm.position_limits).T
+    D = np.asarray(arm.mass_matrix(jnp.asarray(0.5 * (lower + upper))))
+    expected = 1000.0 / np.linalg.eigvalsh(np.linalg.inv(D)).max()
+    assert expected < 2.5
+    for name in ("nnsmc", "nnaoibtsmc"):
+        assert controllers.defaults(name, arm)["k1"] == pytest.approx(expected, rel=1e-8)
+    panda = controllers.defaults("nnaosmc", plants.robot("panda"))
+    assert panda["k1"] == 2.5 and panda["Lambda1"] == panda["Lambda3"] == 1000.0
+    np.testing.assert_array_equal(
+        controllers.make("nnaosmc", arm, law_form="printed").observer.Lambda3, 200.0)
+    assert controllers.defaults("nnaosmc", plants.robot("double_pendulum"))["Lambda1"] == 200.0
+    scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
+    tails = {}
+    for label, gains in (("sized", {}), ("k1 2.5", {"k1": 2.5}),
+                         ("observer 200", {"Lambda1": 200.0, "Lambda3": 200.0})):
+        error = np.asarray(jaxctrl.simulate(scn, controllers.make("nnaosmc", arm, **gains),
+                                            save_every=10).error)
+        tail = np.sqrt((error[int(0.75 * len(error)):] ** 2).mean(axis=0)).max()
+        tails[label] = tail if np.all(np.isfinite(error)) else np.inf
+    assert tails["sized"] < 2e-2 and tails["k1 2.5"] > 1.0 and tails["observer 200"] > 0.2, tails
+
+
 def test_sized_gains_reject_the_step_where_generic_gains_do_not():
     """The Panda under the 10 % effort step (fingers: 10 N on 15 g): the generic SMCB saturates
     and loses the arm; the sized default tracks (tail RMS < 1e-2 on every joint, `tune.tracking`;

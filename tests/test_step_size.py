@@ -59,6 +59,17 @@ def test_rate_is_the_largest_generalised_eigenvalue():
         assert step_size.friction_rate(arm, q) == pytest.approx(expected, rel=1e-10)
 
 
+def test_damping_rate_of_a_unit_feedback_is_the_largest_inverse_inertia():
+    """damping_rate(arm, I) = lambda_max(D^-1), k times it for k I."""
+    arm = plants.from_urdf(TWO_JOINTS)
+    q = np.array([0.3, -0.7])
+    D = np.asarray(arm.mass_matrix(jnp.asarray(q)))
+    expected = np.linalg.eigvalsh(np.linalg.inv(D)).max()
+    assert step_size.damping_rate(arm, np.eye(2), q) == pytest.approx(expected, rel=1e-10)
+    assert step_size.damping_rate(arm, 2.5 * np.eye(2), q) == pytest.approx(2.5 * expected,
+                                                                            rel=1e-10)
+
+
 @pytest.mark.parametrize("rate, dt", [(0.0, 1e-3), (1.9e3, 1e-3), (2.1e3, 5e-4), (9e3, 2e-4),
                                       (1.5e4, 1e-4), (3e5, 5e-6)])
 def test_the_ladder(rate, dt):

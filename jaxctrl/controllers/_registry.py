@@ -63,8 +63,10 @@ class ControllerSpec:
             # TSMC's printed surface s = ed + sig(e)^a / lambda is a rate, like the others
             error_layer = (self.error_layer if (options or {}).get("surface", "nonsingular")
                            == "nonsingular" else None)
+            # the printed observer-based law reuses Lambda3 as its linear gain: left generic
+            observer = (options or {}).get("law_form", "jaxctrl") != "printed"
             return sized_to_arm(dict(self.generic), plant, self.sized_rates, error_layer,
-                                self.layer_per_step)
+                                self.layer_per_step, observer)
         printed = self.thesis.get(plant_name, self.generic)
         return {**printed, **self.tuned.get(plant_name, {})}
 

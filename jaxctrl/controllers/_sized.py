@@ -29,7 +29,22 @@ the law chatter (on the Panda lambda = 100 cut the step's error tenfold, to 7 mm
 the torque's total variation).
 The neural variants keep the generic surface and the 1 ms layer rate: their networks learn the
 step, and a thinner layer or a steeper surface measured worse tail errors on them
-(`layer_per_step=False`).
+(`layer_per_step=False`). Their k1 s term is a velocity feedback not scaled by D, whose mode
+runs at k1 lambda_max(D^-1): with the generic k1 = 2.5, 4950 /s on the UR10's last wrist
+(5e-4 kg m^2), which RK4 at 1 ms cannot resolve (the torque then sits at its limits, 0.5 rad
+off; the observer variants diverged). So k1 is lowered to keep that rate at the layer's,
+LAYER_RATE * 1 ms / dt (`damping_gain`), on the arms that need it (UR3, UR10, Kinova, Z1,
+xArm7, SO-100/101; the Panda and the UR5 keep 2.5). That departs from the theorems' k1 > 2
+(4.3.1 and its twins), a bound in the thesis's units, which a 1 ms step cannot honour on such
+a joint.
+
+The observer variants see the step through their NNAO, whose estimate is off by about
+D^-1 d / Lambda2 (Lambda2 = Lambda1 Lambda3) until its network learns the step: with the
+generic Lambda1 = Lambda3 = 200, 0.25 rad on the UR10's wrist and 0.012 on the Panda. On a
+sized arm both go to OBSERVER_RATE (a double pole at 1000 /s; the filter omega_f stays at
+2000 /s): UR10 0.010, Panda 0.0022, Z1 0.215 -> 0.011, Kinova 0.054 -> 0.014 rad, at about
+twice the torque's total variation (2000 /s on the Z1's 5e-4 s step, with the filter at
+4000 /s, measured 0.90 rad: the rate does not follow the step).
 
 The computed-torque laws have no corrective gain: PD leaves e = D^-1 d / K_p, PID none in the
 end. Where the step's accelerations outgrow the generic sliding-mode K_w (`UNSIZED_REACH`), PD's
@@ -43,7 +58,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..step_size import friction_step
+from ..step_size import damping_rate, friction_step
 
 STEP_FRACTION = 0.1  # the joint_tracking step, a fraction of each effort limit
 MARGIN = 2.0  # K_w over the step's largest joint acceleration
@@ -52,6 +67,7 @@ LAYER_STEP = 1e-3  # s: the step LAYER_RATE is for
 SURFACE_RATE = 250.0  # 1/s: the slope lambda of a linear surface
 INTEGRAL_RATE = 10.0  # 1/s: an integral gain over the slope
 
+OBSERVER_RATE = 1000.0  # 1/s: the NNAO's double pole Lambda1 = Lambda3 on a sized arm
 UNSIZED_REACH = 50.0  # 1/s^2: the generic K_w; a step that needs less leaves the generic gains
 
 # what a law's sized gains are, in units of K_d where the law has K_d and K_w (PIDSMCB)
@@ -68,29 +84,46 @@ def layer_rate(plant, per_step: bool = True) -> float:
     return LAYER_RATE * (LAYER_STEP / friction_step(plant, default=LAYER_STEP) if per_step else 1.0)
 
 
+def damping_gain(plant, gain: float) -> float:
+    """`gain`, or less where the mode of the velocity feedback `gain` s, whose rate is
+    gain * lambda_max(D(q_c)^-1), would outrun `layer_rate(plant)` (module doc)."""
+    inverse_inertia = damping_rate(plant, np.eye(plant.n_dof))
+    if not np.isfinite(inverse_inertia) or inverse_inertia <= 0:
+        return gain
+    return min(gain, layer_rate(plant) / inverse_inertia)
+
+
 def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None,
-                 layer_per_step: bool = True) -> dict:
+                 layer_per_step: bool = True, size_observer: bool = True) -> dict:
     """`gains` sized to `plant`'s effort limits (module doc) where the plant carries
-    `effort_accelerations`: K_w and phi where the law has them, and the gains `rates` (name ->
-    value, times K_d where the law has K_d and K_w); else `gains` unchanged. `error_layer`: the
-    gain phi is divided by, for a surface that is an error rather than a rate. `layer_per_step`:
-    the layer's rate follows the arm's step (`layer_rate`)."""
+    `effort_accelerations`: K_w and phi where the law has them, the gains `rates` (name ->
+    value, times K_d where the law has K_d and K_w), and the neural laws' damping k1; else
+    `gains` unchanged. `error_layer`: the gain phi is divided by, for a surface that is an
+    error rather than a rate. `layer_per_step`: the layer's rate follows the arm's step
+    (`layer_rate`). `size_observer`: the NNAO's Lambda1 = Lambda3 go to OBSERVER_RATE (not where
+    Lambda3 is the printed law's linear gain, `law_form="printed"`)."""
     accelerations = getattr(plant, "effort_accelerations", None)
     if accelerations is None:
         return gains
+    sized = dict(gains)
+    if "k1" in gains:
+        sized["k1"] = damping_gain(plant, float(np.max(gains["k1"])))
     reach = MARGIN * STEP_FRACTION * max(accelerations)
+    if size_observer and "Lambda1" in gains and "Lambda3" in gains and reach > UNSIZED_REACH:
+        for name in ("Lambda1", "Lambda3"):
+            sized[name] = max(float(np.max(gains[name])), OBSERVER_RATE)
     if "K_w" in gains and "phi" in gains:
         scale = float(np.max(gains["Kd"])) if "Kd" in gains else 1.0
         K_w = reach * scale
         if K_w <= float(np.max(gains["K_w"])):
-            return gains
+            return sized
         divisor = float(np.max(gains[error_layer])) if error_layer else 1.0
         layer = K_w / layer_rate(plant, layer_per_step) / divisor
-        sized = {**gains, "K_w": K_w, "phi": max(float(np.max(gains["phi"])), layer)}
+        sized.update(K_w=K_w, phi=max(float(np.max(gains["phi"])), layer))
     elif rates and reach > UNSIZED_REACH:
-        scale, sized = 1.0, dict(gains)
+        scale = 1.0
     else:
-        return gains
+        return sized
     for name, value in (rates or {}).items():
         sized[name] = max(float(np.max(gains[name])), value * scale)
     return sized
