@@ -284,6 +284,21 @@ def test_neural_damping_gain_and_observer_are_sized():
     assert tails["sized"] < 2e-2 and tails["k1 2.5"] > 1.0 and tails["observer 200"] > 0.2, tails
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("robot, name", [("kinova", "nnaosmc"), ("z1", "nnaoibsmc"),
+                                         ("ur3", "nnaobsmc")])
+def test_observer_variants_hold_the_step_on_light_wrists(robot, name):
+    """With the generic k1 (its k1 s outran the step) these diverged or ran off; with k1 sized
+    and the generic observer they sat 0.05-0.22 rad off under the 10 % step; sized, about
+    1 cm or less."""
+    arm = plants.robot(robot)
+    scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
+    error = np.asarray(jaxctrl.simulate(scn, controllers.make(name, arm),
+                                        save_every=round(1e-2 / scn.dt)).error)
+    assert np.all(np.isfinite(error))
+    assert np.sqrt((error[int(0.75 * len(error)):] ** 2).mean(axis=0)).max() < 2e-2
+
+
 def test_sized_gains_reject_the_step_where_generic_gains_do_not():
     """The Panda under the 10 % effort step (fingers: 10 N on 15 g): the generic SMCB saturates
     and loses the arm; the sized default tracks (tail RMS < 1e-2 on every joint, `tune.tracking`;
