@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import jax
 import numpy as np
 
 import jaxctrl
@@ -75,8 +76,13 @@ def main():
     for name in laws:
         if name not in controllers.names():
             parser.error(f"--laws: unknown law {name!r}")
-    results = dict(machine=machine(), t1=args.t1, laws=laws,
-                   robots={r: measure(r, laws, args.t1) for r in robots})
+    results = dict(machine=machine(), t1=args.t1, laws=laws, robots={})
+    for robot in robots:
+        results["robots"][robot] = measure(robot, laws, args.t1)
+        # each rollout is its own program, and XLA keeps ~650 memory maps per compiled arm law:
+        # a few hundred would exhaust the kernel's map count (LLVM: "Unable to allocate section
+        # memory"); none of them is run again
+        jax.clear_caches()
     print(f"\nworst joint's tail RMS error (rad), last quarter of {args.t1} s:\n{table(results)}")
     print(f"written to {write_results(results, args.out)}")
 
