@@ -221,7 +221,7 @@ def test_default_gains_are_sized_to_the_arm():
     np.testing.assert_allclose(pidsmcb["K_w"], 2.0 * largest * pidsmcb["Kd"], rtol=1e-10)
     assert (pidsmcb["Kp"], pidsmcb["Ki"]) == (250.0 * pidsmcb["Kd"], 2500.0 * pidsmcb["Kd"])
     tsmc = controllers.defaults("tsmc", arm)
-    assert tsmc["lam"] == 10.0
+    assert tsmc["lam"] == 100.0
     np.testing.assert_allclose(tsmc["phi"], tsmc["K_w"] / (1000.0 * tsmc["lam"]), rtol=1e-12)
     np.testing.assert_allclose(controllers.make("tsmc", arm, surface="printed").phi,
                                tsmc["K_w"] / 1000.0, rtol=1e-12)
@@ -333,23 +333,26 @@ def test_sized_computed_torque_holds_the_step(name, generic_tail, sized_tail):
 
 def test_sized_tsmc_layer_is_an_error():
     """TSMC's nonsingular surface s = e + sig(ed)^a / lambda is an error: in the layer the step
-    leaves e = s ~ phi / 2, so its sized layer is K_w / (1000 lambda). With the rates' layer
-    K_w / 1000 the Panda sat 0.74 rad off under the step; sized, 0.07 rad, without chattering
-    more (the torque's total variation within 10 %)."""
+    leaves e = s ~ phi / 2, so its sized layer is K_w / (1000 lambda), and lambda goes to 100.
+    With the rates' layer K_w / 1000 (lambda = 10) the Panda sat 0.74 rad off under the step;
+    with lambda = 10 and its layer 0.07 rad; sized, 7 mm, at under 3x the torque's total
+    variation (measured 2.7x); lambda = 250 chatters (TV 1.2e5, not run here)."""
     arm = plants.robot("panda")
     scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
     tsmc = controllers.defaults("tsmc", arm)
 
-    def run(phi):
-        traj = jaxctrl.simulate(scn, controllers.make("tsmc", arm, phi=phi))
+    def run(lam, phi):
+        traj = jaxctrl.simulate(scn, controllers.make("tsmc", arm, lam=lam, phi=phi))
         assert int(traj.status) == 0
         error, tau = np.asarray(traj.error), np.asarray(traj.tau)
         tail = np.sqrt((error[int(0.75 * len(error)):] ** 2).mean(axis=0)).max()
         return tail, np.abs(np.diff(tau, axis=0)).sum()
 
-    (sized_tail, sized_tv), (rate_tail, rate_tv) = run(tsmc["phi"]), run(tsmc["K_w"] / 1000.0)
-    assert rate_tail > 0.5 and sized_tail < 0.1
-    assert sized_tv < 1.1 * rate_tv
+    sized_tail, sized_tv = run(tsmc["lam"], tsmc["phi"])
+    slope_tail, slope_tv = run(10.0, tsmc["K_w"] / (1000.0 * 10.0))
+    rate_tail, _ = run(10.0, tsmc["K_w"] / 1000.0)
+    assert rate_tail > 0.5 and 0.05 < slope_tail < 0.1 and sized_tail < 1e-2
+    assert sized_tv < 3.0 * slope_tv
 
 
 @pytest.mark.slow

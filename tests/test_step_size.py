@@ -119,11 +119,12 @@ def test_the_robots_steps():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name, tail", [("pid", 2e-3), ("smcb", 1e-2), ("ibsmc", 1e-3),
-                                        ("tsmc", 0.2)])
+                                        ("tsmc", 3e-2)])
 def test_xarm7_holds_the_step_at_its_own_step(name, tail):
     """At 1 ms PID (and PD, TSMC, generic SMCB) diverged on the xArm7 at the step; at its 1e-4 s
     each of these holds it (the sliding-mode laws with their boundary layers' offsets: with the
-    1 ms layer rate SMCB sat 0.062 rad off and TSMC 1.53 rad, at 1e4 /s 0.0062 and 0.156)."""
+    1 ms layer rate SMCB sat 0.062 rad off and TSMC 1.53 rad, at 1e4 /s 0.0062 and 0.156, and
+    TSMC 0.016 with its sized lambda = 100)."""
     arm = plants.robot("xarm7")
     scn = scenarios.make("joint_tracking", plant=arm, t1=2.0)
     traj = jaxctrl.simulate(scn, controllers.make(name, arm), save_every=100)

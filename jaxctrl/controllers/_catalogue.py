@@ -27,7 +27,7 @@ from .neural import NeuralSlidingModeController
 from .observer import NNAO, Observed
 from .pid import PD, PID, Zero
 from ._registry import ControllerSpec
-from ._sized import INTEGRAL, PD_GAINS, PID_GAINS, SLOPE
+from ._sized import INTEGRAL, PD_GAINS, PID_GAINS, SLOPE, TERMINAL_SLOPE
 from .smc import SlidingModeController
 from .surfaces import (BacksteppingSurface, BacksteppingTerminalSurface,
                        IntegralBacksteppingSurface, LinearSurface, PIDSurface, TerminalSurface)
@@ -143,6 +143,7 @@ CATALOGUE: dict[str, ControllerSpec] = {
         generic=dict(lam=10.0, **_TERMINAL, K_w=50.0, phi=0.1),
         thesis=_for(_OTDIRM, dict(lam=200.0, **_TERMINAL, K_w=440.0, phi=0.1)),
         options={**_SW, "surface": "nonsingular"}, error_layer="lam",
+        sized_rates=dict(lam=TERMINAL_SLOPE),
         choices={**_SW_CHOICE, "surface": ("nonsingular", "printed")},
         build=_smc_builder(_terminal, "tsmc")),
     "btsmc": ControllerSpec(

@@ -61,11 +61,13 @@ class ControllerSpec:
             return dict(self.thesis[plant_name])
         if plant_name not in self.thesis and plant_name not in self.tuned:
             # TSMC's printed surface s = ed + sig(e)^a / lambda is a rate, like the others
-            error_layer = (self.error_layer if (options or {}).get("surface", "nonsingular")
-                           == "nonsingular" else None)
+            # the sized gains are the default surface's (rates and error layer alike)
+            default_surface = (options or {}).get("surface", "nonsingular") == "nonsingular"
+            error_layer = self.error_layer if default_surface else None
+            rates = self.sized_rates if default_surface else {}
             # the printed observer-based law reuses Lambda3 as its linear gain: left generic
             observer = (options or {}).get("law_form", "jaxctrl") != "printed"
-            return sized_to_arm(dict(self.generic), plant, self.sized_rates, error_layer,
+            return sized_to_arm(dict(self.generic), plant, rates, error_layer,
                                 self.layer_per_step, observer)
         printed = self.thesis.get(plant_name, self.generic)
         return {**printed, **self.tuned.get(plant_name, {})}

@@ -24,9 +24,10 @@ SURFACE_RATE, a quarter of the layer's rate at 1 ms (the surface's pole at 250 /
 at 1000 /s or more, both resolved by the step), and their integral gains to
 SURFACE_RATE * INTEGRAL_RATE (the integral's zero at about 10 /s), in units of K_d for PIDSMCB:
 the step then leaves mm or less. TSMC's nonsingular surface s = e + sig(ed)^a / lambda is itself
-an error, so its layer is divided by lambda instead (`error_layer`): a larger lambda there makes
-the law chatter (on the Panda lambda = 100 cut the step's error tenfold, to 7 mm, at 2.7 times
-the torque's total variation).
+an error, so its layer is divided by lambda instead (`error_layer`), and lambda goes from the
+generic 10 to TERMINAL_SLOPE = 100 (the thesis prints 200 on the OTDIRM): with 10 the step left
+0.07 rad on the Panda and 1.1 rad on the UR10, with 100 a tenth of that, at 1.3-3.3 times the
+torque's total variation (Panda, UR3, UR10, Kinova, Z1); 250 chatters (TV 1e5 and more).
 The neural variants keep the generic surface and the 1 ms layer rate: their networks learn the
 step, and a thinner layer or a steeper surface measured worse tail errors on them
 (`layer_per_step=False`). Their k1 s term is a velocity feedback not scaled by D, whose mode
@@ -65,6 +66,7 @@ MARGIN = 2.0  # K_w over the step's largest joint acceleration
 LAYER_RATE = 1000.0  # 1/s: K_w / phi at the 1 ms step
 LAYER_STEP = 1e-3  # s: the step LAYER_RATE is for
 SURFACE_RATE = 250.0  # 1/s: the slope lambda of a linear surface
+TERMINAL_SLOPE = 100.0  # TSMC's lambda of s = e + sig(ed)^a / lambda (the thesis prints 200)
 INTEGRAL_RATE = 10.0  # 1/s: an integral gain over the slope
 
 OBSERVER_RATE = 1000.0  # 1/s: the NNAO's double pole Lambda1 = Lambda3 on a sized arm
@@ -117,13 +119,14 @@ def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str
         K_w = reach * scale
         if K_w <= float(np.max(gains["K_w"])):
             return sized
-        divisor = float(np.max(gains[error_layer])) if error_layer else 1.0
-        layer = K_w / layer_rate(plant, layer_per_step) / divisor
-        sized.update(K_w=K_w, phi=max(float(np.max(gains["phi"])), layer))
     elif rates and reach > UNSIZED_REACH:
-        scale = 1.0
+        scale, K_w = 1.0, None
     else:
         return sized
     for name, value in (rates or {}).items():
         sized[name] = max(float(np.max(gains[name])), value * scale)
+    if K_w is not None:
+        divisor = float(np.max(sized[error_layer])) if error_layer else 1.0
+        layer = K_w / layer_rate(plant, layer_per_step) / divisor
+        sized.update(K_w=K_w, phi=layer)
     return sized
