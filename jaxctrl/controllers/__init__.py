@@ -3,7 +3,10 @@
 Gains are per joint (a scalar broadcasts). Defaults depend on the plant (`gains=`):
 - "default": every registered controller tracks on the thesis scenarios it is used in
   (`thesis_scenarios(name)`, tested): the thesis's printed gains where they do, else gains
-  jaxctrl tuned on that scenario (`tuned_gains(name, plant)` says how), generic ones elsewhere;
+  jaxctrl tuned on that scenario (`tuned_gains(name, plant)` says how), generic ones elsewhere,
+  sized to the arm on one from its URDF with effort limits (`jaxctrl.controllers._sized`: the
+  corrective gain to a 10 % effort step, surfaces, layers, k1 and observer to rates the
+  arm's `joint_tracking` step resolves);
 - "thesis": the printed gains (Tables 2.7.x, 3.4.x, 3.5.x, §4.5-5.13), one option away;
 - "generic": documented generic defaults (`jaxctrl.controllers._catalogue`).
 `gain_names(name)` lists the tunable gains, `defaults(name, plant, gains)` the values `make`
