@@ -57,15 +57,32 @@ def damping_rate(plant, B, q=None) -> float:
     return rate if np.isfinite(rate) else float("nan")
 
 
+def _nominal(plant, q, index):
+    """The loaded arm's rate (`KinematicTree.nominal_rates`) for q = None; else NaN."""
+    rates = getattr(plant, "nominal_rates", None)
+    return float(rates[index]) if rates is not None and q is None else float("nan")
+
+
+def inverse_inertia(plant, q=None) -> float:
+    """lambda_max(D(q)^-1) (1/(kg m^2) on revolute joints), `damping_rate` of a unit feedback;
+    where the parameters are traced, that of the arm as loaded (`plants.from_urdf`), else NaN."""
+    rate = damping_rate(plant, np.eye(plant.n_dof), q)
+    return rate if np.isfinite(rate) else _nominal(plant, q, 1)
+
+
 def friction_rate(plant, q=None) -> float:
     """The rate (1/s) of the arm's fastest friction mode at q (default: the middle of the
-    ranges): `damping_rate` with B = dF/dqd at qd = 0. 0 for a frictionless arm; NaN where it
-    cannot be evaluated (traced parameters, a singular D)."""
+    ranges): `damping_rate` with B = dF/dqd at qd = 0. 0 for a frictionless arm. Where the
+    parameters are traced, the rate of the arm as loaded (`plants.from_urdf` keeps it); NaN
+    where neither can be had (a traced plant built otherwise, a singular D)."""
     try:
         B = np.asarray(jax.jacfwd(plant.friction)(jnp.zeros(plant.n_dof)), dtype=float)
     except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
-        return float("nan")
-    return damping_rate(plant, B, q) if np.any(B) else 0.0
+        return _nominal(plant, q, 0)
+    if not np.any(B):
+        return 0.0
+    rate = damping_rate(plant, B, q)
+    return rate if np.isfinite(rate) else _nominal(plant, q, 0)
 
 
 def friction_step(plant, q=None, default: float = 1e-3) -> float:

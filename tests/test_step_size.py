@@ -80,16 +80,27 @@ def test_the_ladder(rate, dt):
     assert scenarios.make("joint_tracking", plant=arm, dt=1e-3).dt == 1e-3  # an override wins
 
 
-def test_a_traced_plant_falls_back_to_the_default():
-    """Inside a trace (parameters not yet numbers) the rate is unknown: the default step."""
+def test_a_traced_plant_keeps_the_loaded_arms_rates():
+    """Inside a trace (parameters not yet numbers) the rates are those `from_urdf` kept for the
+    arm as loaded, so the step and the sized gains are the same inside `jit` as outside; a
+    traced arm without them (no effort limits: no sizing either) falls back to the default."""
     arm = _one_joint(1e-4, 1.5)
+    bare = plants.from_urdf(ONE_JOINT.format(J=1e-4, b=1.5).replace('effort="10"', 'effort="0"'))
+    assert arm.nominal_rates[0] == pytest.approx(1.5e4, rel=1e-10) and bare.nominal_rates is None
 
-    def steps(masses):
-        traced = eqx.tree_at(lambda a: a.masses, arm, masses)
-        return jnp.asarray([step_size.friction_rate(traced), step_size.friction_step(traced)])
+    def steps(plant, masses):
+        traced = eqx.tree_at(lambda a: a.masses, plant, masses)
+        return jnp.asarray([step_size.friction_rate(traced), step_size.friction_step(traced),
+                            controllers.defaults("nnsmc", traced)["k1"]])
 
-    rate, dt = np.asarray(jax.jit(steps)(arm.masses))
-    assert np.isnan(rate) and dt == 1e-3
+    for plant in (arm, bare):
+        inside = np.asarray(jax.jit(lambda m, p=plant: steps(p, m))(plant.masses))
+        outside = np.asarray(steps(plant, plant.masses))
+        if plant is arm:
+            np.testing.assert_allclose(inside, outside, rtol=1e-12)
+            assert outside[1] == 1e-4
+        else:
+            assert np.isnan(inside[0]) and inside[1] == 1e-3
 
 
 def test_a_stiff_joint_diverges_at_1ms_and_tracks_at_its_own_step():

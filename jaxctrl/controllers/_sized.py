@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..step_size import damping_rate, friction_step
+from ..step_size import friction_step, inverse_inertia
 
 STEP_FRACTION = 0.1  # the joint_tracking step, a fraction of each effort limit
 MARGIN = 2.0  # K_w over the step's largest joint acceleration
@@ -89,10 +89,10 @@ def layer_rate(plant, per_step: bool = True) -> float:
 def damping_gain(plant, gain: float) -> float:
     """`gain`, or less where the mode of the velocity feedback `gain` s, whose rate is
     gain * lambda_max(D(q_c)^-1), would outrun `layer_rate(plant)` (module doc)."""
-    inverse_inertia = damping_rate(plant, np.eye(plant.n_dof))
-    if not np.isfinite(inverse_inertia) or inverse_inertia <= 0:
+    rate = inverse_inertia(plant)
+    if not np.isfinite(rate) or rate <= 0:
         return gain
-    return min(gain, layer_rate(plant) / inverse_inertia)
+    return min(gain, layer_rate(plant) / rate)
 
 
 def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None,

@@ -72,11 +72,16 @@ class KinematicTree(AbstractManipulator):
     # |D(q_c)^-1 u| per joint, u the effort limits, q_c the middle of the position ranges: the
     # accelerations the limits give, which size the default corrective gains (controllers/_sized)
     effort_accelerations: tuple | None = eqx.field(static=True, default=None)
+    # (fastest friction mode's rate 1/s, lambda_max(D(q_c)^-1)) of the arm as loaded: what
+    # `step_size` falls back to where the parameters are traced (the step and the sizing then
+    # stay those of the loaded arm)
+    nominal_rates: tuple | None = eqx.field(static=True, default=None)
 
     def __init__(self, *, masses, coms, inertias, tree_rotations, tree_translations, axes,
                  parents, joint_types, joint_names, gravity_vector=(0.0, 0.0, -9.81),
                  position_limits=None, velocity_limits=None, effort_limits=None,
-                 joint_friction=None, name="kinematic_tree", effort_accelerations=None):
+                 joint_friction=None, name="kinematic_tree", effort_accelerations=None,
+                 nominal_rates=None):
         n = len(parents)
         self.n_dof, self.name = n, name
         self.parents, self.joint_types, self.joint_names = (tuple(parents), tuple(joint_types),
@@ -107,6 +112,8 @@ class KinematicTree(AbstractManipulator):
         self.joint_friction = Friction.none(n) if joint_friction is None else joint_friction
         self.effort_accelerations = (None if effort_accelerations is None
                                      else tuple(float(a) for a in effort_accelerations))
+        self.nominal_rates = (None if nominal_rates is None
+                              else tuple(float(r) for r in nominal_rates))
 
     def __check_init__(self):
         n = self.n_dof

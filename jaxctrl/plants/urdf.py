@@ -19,6 +19,7 @@ from typing import Optional, Sequence
 import jax.numpy as jnp
 import numpy as np
 
+from .. import step_size
 from ..friction import Friction
 from .kinematic_tree import PRISMATIC, REVOLUTE, KinematicTree
 
@@ -211,7 +212,10 @@ def _tree(bodies, gravity, friction, name):
         return tree
     if not np.all(np.isfinite(accelerations)):
         return tree
-    return KinematicTree(**fields, effort_accelerations=accelerations)
+    # the rates the step and the sizing use, kept for copies whose parameters are traced
+    rates = (step_size.friction_rate(tree), step_size.damping_rate(tree, np.eye(n)))
+    return KinematicTree(**fields, effort_accelerations=accelerations,
+                         nominal_rates=rates if np.all(np.isfinite(rates)) else None)
 
 
 # the arms of example-robot-data (`pip install 'jaxctrl[robots]'`), by name
