@@ -60,8 +60,8 @@ class ControllerSpec:
                                  "or 'generic')")
             return dict(self.thesis[plant_name])
         if plant_name not in self.thesis and plant_name not in self.tuned:
-            # TSMC's printed surface s = ed + sig(e)^a / lambda is a rate, like the others
-            # the sized gains are the default surface's (rates and error layer alike)
+            # the sized gains are the default surface's, rates and error layer alike (TSMC's
+            # printed surface s = ed + sig(e)^a / lambda is a rate, like the others)
             default_surface = (options or {}).get("surface", "nonsingular") == "nonsingular"
             error_layer = self.error_layer if default_surface else None
             rates = self.sized_rates if default_surface else {}

@@ -80,19 +80,19 @@ PD_GAINS = dict(Kp=_r ** 2, Kd=2.0 * _r)
 PID_GAINS = dict(Kp=_r ** 2 + 2.0 * _r * _i, Ki=_r ** 2 * _i, Kd=2.0 * _r + _i)
 
 
-def layer_rate(plant, per_step: bool = True) -> float:
-    """K_w / phi of a sized law on `plant`: LAYER_RATE, times LAYER_STEP / dt for the step dt
-    that `joint_tracking` takes on the arm (`step_size.friction_step`) where `per_step`."""
-    return LAYER_RATE * (LAYER_STEP / friction_step(plant, default=LAYER_STEP) if per_step else 1.0)
+def layer_rate(plant) -> float:
+    """K_w / phi of a sized law on `plant`: LAYER_RATE times LAYER_STEP / dt, dt the step that
+    `joint_tracking` takes on the arm (`step_size.friction_step`)."""
+    return LAYER_RATE * LAYER_STEP / friction_step(plant, default=LAYER_STEP)
 
 
-def damping_gain(plant, gain: float) -> float:
+def damping_gain(plant, gain: float, rate: float) -> float:
     """`gain`, or less where the mode of the velocity feedback `gain` s, whose rate is
-    gain * lambda_max(D(q_c)^-1), would outrun `layer_rate(plant)` (module doc)."""
-    rate = inverse_inertia(plant)
-    if not np.isfinite(rate) or rate <= 0:
+    gain * lambda_max(D(q_c)^-1), would outrun `rate` (module doc)."""
+    inverse = inverse_inertia(plant)
+    if not np.isfinite(inverse) or inverse <= 0:
         return gain
-    return min(gain, layer_rate(plant) / rate)
+    return min(gain, rate / inverse)
 
 
 def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str | None = None,
@@ -107,9 +107,9 @@ def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str
     accelerations = getattr(plant, "effort_accelerations", None)
     if accelerations is None:
         return gains
-    sized = dict(gains)
+    sized, step_rate = dict(gains), layer_rate(plant)
     if "k1" in gains:
-        sized["k1"] = damping_gain(plant, float(np.max(gains["k1"])))
+        sized["k1"] = damping_gain(plant, float(np.max(gains["k1"])), step_rate)
     reach = MARGIN * STEP_FRACTION * max(accelerations)
     if size_observer and "Lambda1" in gains and "Lambda3" in gains and reach > UNSIZED_REACH:
         for name in ("Lambda1", "Lambda3"):
@@ -127,6 +127,6 @@ def sized_to_arm(gains: dict, plant, rates: dict | None = None, error_layer: str
         sized[name] = max(float(np.max(gains[name])), value * scale)
     if K_w is not None:
         divisor = float(np.max(sized[error_layer])) if error_layer else 1.0
-        layer = K_w / layer_rate(plant, layer_per_step) / divisor
+        layer = K_w / (step_rate if layer_per_step else LAYER_RATE) / divisor
         sized.update(K_w=K_w, phi=layer)
     return sized

@@ -213,7 +213,7 @@ def _tree(bodies, gravity, friction, name):
     if not np.all(np.isfinite(accelerations)):
         return tree
     # the rates the step and the sizing use, kept for copies whose parameters are traced
-    rates = (step_size.friction_rate(tree), step_size.damping_rate(tree, np.eye(n)))
+    rates = (step_size.friction_rate(tree), step_size.inverse_inertia(tree))
     return KinematicTree(**fields, effort_accelerations=accelerations,
                          nominal_rates=rates if np.all(np.isfinite(rates)) else None)
 
