@@ -221,13 +221,13 @@ def main():
     parser.add_argument("--sizes", default="1,256,1024,4096")
     parser.add_argument("--t1", type=float, default=0.05)
     parser.add_argument("--chain-size", type=int, default=256)
-    parser.add_argument("--mjx-sizes", default="", help="batch sizes for MJX (none: skipped)")
+    parser.add_argument("--mjx-sizes", default="", help="batch sizes for MJX, e.g. 1,64 (empty or 'none', the default: skipped)")
     parser.add_argument("--mujoco-limits", action="store_true",
                         help="keep MuJoCo's joint-limit constraints on")
     parser.add_argument("--out", default="benchmarks/results/any_arm.json")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
-    mjx_sizes = [int(s) for s in args.mjx_sizes.split(",") if s]
+    mjx_sizes = [int(s) for s in args.mjx_sizes.split(",") if s and s != "none"]
     cores = os.cpu_count() or 1
     # one JAX device per core, as the CLI splits the CPU (jaxctrl.cli), unless the
     # environment chose a count

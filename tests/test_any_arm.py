@@ -91,10 +91,13 @@ def test_joint_tracking_keeps_to_the_limits():
 
 
 def test_a_six_joint_arm_tracks_batched_and_alone_alike():
-    """SMCB (generic gains) on the UR5 without the step: a vmapped batch (the large-arm fast
-    paths, D solved by Cholesky entry by entry) gives the single rollouts' costs, and tracks."""
+    """SMCB (generic gains) on the UR5 without the step, started 0.05 rad off the reference: a
+    vmapped batch (the large-arm fast paths, D solved by Cholesky entry by entry, its terms
+    computed once) gives the single rollouts' costs, and tracks. (Started on the reference the
+    errors stay at 1e-11 rad, where two orders of the same arithmetic differ by 1e-7.)"""
     arm = plants.robot("ur5")
-    scn = scenarios.make("joint_tracking", plant=arm, t1=0.5, disturbance=None)
+    start = scenarios.make("joint_tracking", plant=arm).q0
+    scn = scenarios.make("joint_tracking", plant=arm, t1=0.5, disturbance=None, q0=start + 0.05)
 
     def cost(K_w, batched):
         ctrl = controllers.make("smcb", arm, gains="generic", K_w=K_w)
@@ -176,6 +179,41 @@ def test_scalar_tree_only_in_plain_batches():
     assert tune.batch.differentiated(objective).fast_paths.trig
     with pytest.raises(ValueError, match="'scalar_tree' must be True or False"):
         FastPaths(scalar_tree=1)
+
+
+def test_terms_computed_once_in_batches_of_large_arms():
+    """"computed_once" is on in batched rollouts of arms of 5 joints or more only, leaves the
+    values as they are (bitwise), and puts its divisions into the batched program: the UR5's
+    D entries, joint forces and the two substitutions (the batch's agreement with single
+    rollouts is test_a_six_joint_arm_tracks_batched_and_alone_alike)."""
+    from jaxctrl.fast_paths import COMPUTED_ONCE_DOF, kernels
+
+    assert FastPaths().for_rollout(batched=True, n_dof=COMPUTED_ONCE_DOF).computed_once
+    assert not FastPaths().for_rollout(batched=True, n_dof=COMPUTED_ONCE_DOF - 1).computed_once
+    assert not FastPaths().for_rollout(batched=False, n_dof=9).computed_once
+    assert not FastPaths.plain().computed_once
+    values = ([jnp.array([1e-300, -0.0, 3.5]), 2.0], (jnp.array([jnp.inf, jnp.nan, -7.25]),))
+    with kernels.active(FastPaths()):
+        kept = kernels.computed_once(values, jnp.array(0.3))
+    assert kept[0][1] == 2.0 and isinstance(kept[0][1], float)  # constants stay Python floats
+    for a, b in ((values[0][0], kept[0][0]), (values[1][0], kept[1][0])):
+        np.testing.assert_array_equal(np.asarray(a).view(np.int64), np.asarray(b).view(np.int64))
+
+    arm = plants.robot("ur5")
+    scn = scenarios.make("joint_tracking", plant=arm, t1=0.002)
+
+    def divisions(paths):
+        def cost(K_w):
+            ctrl = controllers.make("smcb", arm, gains="generic", K_w=K_w)
+            traj = jaxctrl.simulate(scn, ctrl, batched=True, fast_paths=paths)
+            return jnp.sum(traj.error)
+        return jax.jit(jax.vmap(cost)).lower(jnp.ones(2)).as_text().count("stablehlo.divide")
+
+    added = divisions(FastPaths()) - divisions(FastPaths(computed_once=False))
+    n = arm.n_dof
+    assert added >= n * (n + 1) // 2 + n  # at least D's distinct entries and h, once per evaluation
+    with pytest.raises(ValueError, match="'computed_once' must be True or False"):
+        FastPaths(computed_once=1)
 
 
 def test_cli_simulate_urdf(tmp_path, capsys):

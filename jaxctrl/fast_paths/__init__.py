@@ -20,12 +20,15 @@ on:
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
 | `scalar_tree`          | a `KinematicTree`'s recursive algorithms unrolled on scalars with  | `plants/`         |
 |                        | its geometry folded, not on 6x6 arrays (batched only)              |                   |
+| `computed_once`        | a `KinematicTree`'s D(q) and joint-force entries and its Cholesky  | `kernels.py`,     |
+|                        | substitutions each computed in one loop that its readers load,     | `plants/`         |
+|                        | not copied into every reader (batched only)                        |                   |
 | `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`   |
 | `chunk_rows`           | a device's rows evaluated in chunks of at most this many           | `tune/batch.py`   |
 | `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
 | `xla_options`          | XLA CPU compiler options for the batch evaluations of `tune`       | `xla_options.py`  |
 
-"trig", "select_assembly", "entry_state" and "scalar_tree" pay only when a rollout is one of a vmapped batch, which the caller
+"trig", "select_assembly", "entry_state", "scalar_tree" and "computed_once" pay only when a rollout is one of a vmapped batch, which the caller
 says: `simulate(..., batched=True)`; `tune.evaluate`, `tune.run` and `tune.gradients` do.
 Each path gives the plain code's numbers to rounding (tested); what each one gained is in the
 repository's `benchmarks/README.md`. A plant written in plain `jnp` works the same, without
@@ -70,6 +73,7 @@ class FastPaths:
     unrolled_stages: bool = True
     tie_last_stage: bool = True
     scalar_tree: bool = True
+    computed_once: bool = True
     lanes: int = 8
     chunk_rows: int = 2048
     unbatched_single_row: bool = True
@@ -77,7 +81,7 @@ class FastPaths:
 
     def __post_init__(self):
         for name in ("trig", "small_linalg", "select_assembly", "entry_state", "entry_arithmetic",
-                     "unrolled_stages", "tie_last_stage", "scalar_tree",
+                     "unrolled_stages", "tie_last_stage", "scalar_tree", "computed_once",
                      "unbatched_single_row", "xla_options"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"FastPaths: parameter '{name}' must be True or False, "
@@ -97,7 +101,7 @@ class FastPaths:
         return cls(trig=False, small_linalg=False, select_assembly=False, entry_state=False,
                    entry_arithmetic=False,
                    unrolled_stages=False,
-                   tie_last_stage=False, scalar_tree=False,
+                   tie_last_stage=False, scalar_tree=False, computed_once=False,
                    lanes=1, chunk_rows=0, unbatched_single_row=False, xla_options=False)
 
     def for_rollout(self, batched: bool, n_dof: int = 0) -> "FastPaths":
@@ -114,17 +118,24 @@ class FastPaths:
         four copies of the vector field: the unrolled stages run a large arm's batch a little
         faster but multiply its reverse-mode gradient's compile time, and the entries carried
         apart are fused into loops that recompute what they share (benchmarks/README.md, runs
-        19 and 24)."""
+        19 and 24).
+
+        "computed_once" is on for arms of `COMPUTED_ONCE_DOF` joints or more: below that its
+        extra loops cost what the recomputation saved (the Panda's sub-chains,
+        benchmarks/README.md run 30)."""
         paths = self
         if n_dof > LARGE_ARM_DOF:
             paths = dataclasses.replace(paths, entry_state=False, unrolled_stages=False)
+        if n_dof < COMPUTED_ONCE_DOF:
+            paths = dataclasses.replace(paths, computed_once=False)
         if batched:
             return paths
         return dataclasses.replace(paths, trig=False, select_assembly=False, entry_state=False,
-                                   scalar_tree=False)
+                                   scalar_tree=False, computed_once=False)
 
 
 LARGE_ARM_DOF = 3
+COMPUTED_ONCE_DOF = 5
 
 
 def resolve(setting="auto", backend: str | None = None) -> FastPaths:

@@ -19,6 +19,8 @@ in forms that XLA fuses and vectorises:
 |                     | and `matvec` read one by one                                  |                     |
 | `matrix(rows)`      | rows of entries to a matrix, the same way                     | `jnp.stack`         |
 | `joined(entries)`   | a vector field's last entries joined by one concatenate       | `jnp.stack`         |
+| `computed_once(v,a)`| each value divided by a runtime one: one loop that its readers | the values          |
+|                     | load, not a copy in each (a URDF arm's D, h, the substitutions)|                     |
 
 Under `vmap`, `jnp.stack` of per-row scalars is a stack along a new major axis and a
 transpose (the batch axis goes first): a concatenate along the minor axis and a copy, which
@@ -115,6 +117,35 @@ def scalar_tree() -> bool:
     return _on("scalar_tree")
 
 
+def computed_once(values, anchor):
+    """`values` (arrays in nested lists or tuples) with the "computed_once" path (batched
+    rollouts of a `KinematicTree`) each divided by a runtime one, `anchor * 0 + 1`; else as
+    they are. x / 1 is x exactly (finite, infinite or NaN), and 0 * a + 1 is 1 for every
+    finite a (XLA folds no float x * 0): the values do not change.
+
+    Why: XLA's CPU backend copies a cheap producer into every loop that reads it. A URDF
+    arm's mass-matrix entries and joint forces are the ends of long shared recursions, read
+    by the Cholesky factor, the controller's D v and every entry of the solve; copied, each
+    reader recomputes the recursions, and readers that slice an assembled vector (the solve's
+    right-hand side) recompute every entry of it. A division is not cheap, so XLA gives each
+    quotient one loop of its own, vectorised over the batch, which the readers load
+    (benchmarks/README.md run 30). Python floats (the folded geometry's constants) are left
+    as they are."""
+    if not _on("computed_once"):
+        return values
+    one, done = anchor * 0 + 1, {}  # done: one quotient per value (D[i][j] is D[j][i])
+
+    def once(x):
+        if isinstance(x, (list, tuple)):
+            return type(x)(once(e) for e in x)
+        if x is None or isinstance(x, (int, float)):
+            return x
+        if id(x) not in done:
+            done[id(x)] = (x, x / one)  # x kept alive so that its id stays its own
+        return done[id(x)][1]
+    return once(values)
+
+
 def _small(name: str, size: int, limit: int) -> bool:
     return _on(name) and size <= limit
 
@@ -171,18 +202,23 @@ def cholesky_solve_entries(a, b):
             for k in range(j):
                 e = e - L[i][k] * L[j][k]
             L[i][j] = e * inverse[j]
+    # "computed_once": each substitution's entry a quotient, its own loop (`computed_once`)
+    divide = _on("computed_once")
+
+    def pivot_step(e, i):
+        return e / L[i][i] if divide else e * inverse[i]
     y = []
     for i in range(n):
         e = b[i]
         for k in range(i):
             e = e - L[i][k] * y[k]
-        y.append(e * inverse[i])
+        y.append(pivot_step(e, i))
     x = [None] * n
     for i in reversed(range(n)):
         e = y[i]
         for k in range(i + 1, n):
             e = e - L[k][i] * x[k]
-        x[i] = e * inverse[i]
+        x[i] = pivot_step(e, i)
     return x
 
 

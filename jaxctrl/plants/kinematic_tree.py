@@ -352,8 +352,8 @@ class KinematicTree(AbstractManipulator):
             return (tree_arrays.crba(geometry, X, I), (tree_arrays.rnea(geometry, X, I, qd),),
                     self.friction(qd))
         joints, bodies = self._joints(q), self._body_inertias()
-        D = self._crba(joints, bodies)
-        h = self._rnea(joints, bodies, self._entries(qd))
+        D, h = kernels.computed_once((self._crba(joints, bodies),
+                                      self._rnea(joints, bodies, self._entries(qd))), q[0])
         return _matrix(D, q), (self._vector(h, q),), self.friction(qd)
 
     def solve_mass(self, D, rhs):
@@ -371,10 +371,11 @@ class KinematicTree(AbstractManipulator):
             D, (h,), F = self.evaluated_terms(q, qd)
             return tree_arrays.solve_mass(D, tau - h - F)
         joints, bodies = self._joints(q), self._body_inertias()
-        h = self._rnea(joints, bodies, self._entries(qd))  # C qd + G
+        D, h = kernels.computed_once((self._crba(joints, bodies),  # h = C qd + G
+                                      self._rnea(joints, bodies, self._entries(qd))), q[0])
         F = self.friction(qd)
         rhs = [tau[i] - h[i] - F[i] for i in range(self.n_dof)]
-        D = [_lifted(row, q) for row in self._crba(joints, bodies)]
+        D = [_lifted(row, q) for row in D]
         return kernels.joined(kernels.cholesky_solve_entries(D, rhs))
 
 
