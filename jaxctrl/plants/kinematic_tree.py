@@ -351,10 +351,17 @@ class KinematicTree(AbstractManipulator):
             geometry, X, I = self._arrays(q)
             return (tree_arrays.crba(geometry, X, I), (tree_arrays.rnea(geometry, X, I, qd),),
                     self.friction(qd))
-        joints, bodies = self._joints(q), self._body_inertias()
-        D, h = kernels.computed_once((self._crba(joints, bodies),
-                                      self._rnea(joints, bodies, self._entries(qd))), q[0])
+        D, h = self._mass_and_bias(q, qd)
         return _matrix(D, q), (self._vector(h, q),), self.friction(qd)
+
+    def _mass_and_bias(self, q, qd):
+        """D's rows and h = C qd + G as entries, by the CRBA and one RNEA pass sharing the
+        joint transforms and body inertias; the transforms, D and h each computed once in a
+        batched rollout (`kernels.computed_once`)."""
+        joints = kernels.computed_once(self._joints(q), q[0])
+        bodies = self._body_inertias()
+        return kernels.computed_once((self._crba(joints, bodies),
+                                      self._rnea(joints, bodies, self._entries(qd))), q[0])
 
     def solve_mass(self, D, rhs):
         """D^-1 rhs by a Cholesky factorisation (entry by entry in the scalar form; D is
@@ -370,9 +377,7 @@ class KinematicTree(AbstractManipulator):
         if not kernels.scalar_tree():
             D, (h,), F = self.evaluated_terms(q, qd)
             return tree_arrays.solve_mass(D, tau - h - F)
-        joints, bodies = self._joints(q), self._body_inertias()
-        D, h = kernels.computed_once((self._crba(joints, bodies),  # h = C qd + G
-                                      self._rnea(joints, bodies, self._entries(qd))), q[0])
+        D, h = self._mass_and_bias(q, qd)
         F = self.friction(qd)
         rhs = [tau[i] - h[i] - F[i] for i in range(self.n_dof)]
         D = [_lifted(row, q) for row in D]
