@@ -4,6 +4,8 @@ For each batch size N it measures jaxctrl's particle-steps/s of SMCB (generic ga
 Panda of example-robot-data (9 joints with the fingers) on `joint_tracking` (RK4 at 1 ms, ISTE
 saved every 10 steps), compile apart, on one JAX device and split over one device per core (as
 the CLI splits the CPU and `tune` a population), beside:
+- the same batch on one device without the `computed_once` fast path (its terms copied into
+  every loop that reads them, the code before benchmarks/README.md run 30);
 - the thesis's 2-DOF arm with SMCB (`two_link_ch3`), the same steps;
 - MuJoCo's C simulator (`mj_step`, RK4, 1 ms, contacts and the joint-limit constraints off: the
   plant's rigid-body dynamics, nothing more) from a Python loop, per core, times the core count
@@ -70,14 +72,15 @@ def _best(fn, repeats=3):
     return _timed(fn, repeats)[0]
 
 
-def jaxctrl_rate(scenario, arm, n, gains="generic", devices=1):
+def jaxctrl_rate(scenario, arm, n, gains="generic", devices=1, fast_paths="auto"):
     """(compile s, particle-steps/s, cores busy) of a vmapped batch of n SMCB rollouts over
     K_w, on one device or split over the first `devices` (`jax.shard_map` on `tune`'s mesh,
     each device its own rows, as `tune` splits a population). Cores busy: the run's CPU time
     over its wall time; one device already runs independent loops side by side."""
     def cost(K_w):
         ctrl = jaxctrl.controllers.make("smcb", arm, gains=gains, K_w=K_w)
-        traj = jaxctrl.simulate(scenario, ctrl, save_every=10, batched=True)
+        traj = jaxctrl.simulate(scenario, ctrl, save_every=10, batched=True,
+                                fast_paths=fast_paths)
         return jnp.sum(jaxctrl.metrics.iste(traj.ts, traj.error))
 
     K_w = jnp.linspace(40.0, 60.0, n)
@@ -259,6 +262,9 @@ def main():
         if devices > 1 and n % devices == 0:
             (row["all_devices_compile_s"], row["panda_all_devices"],
              row["all_devices_cores_busy"]) = jaxctrl_rate(scn, panda, n, devices=devices)
+        # the same batch with the terms copied into their readers (the code before run 30)
+        copied = jaxctrl.fast_paths.FastPaths(computed_once=False)
+        row["without_computed_once"] = jaxctrl_rate(scn, panda, n, fast_paths=copied)[1]
         row["two_link_compile_s"], row["two_link"], _ = jaxctrl_rate(two, two.plant, n, "default")
         results["sizes"][n] = row
         measure_anchors()
@@ -276,7 +282,8 @@ def main():
         row["vs_pinocchio_per_core"] = row["panda"] / pinocchio
         line = (f"N={n}: one device ({row['cores_busy']:.2f} cores busy) "
                 f"{row['vs_mujoco_per_core']:.2f} x MuJoCo C, "
-                f"{row['vs_pinocchio_per_core']:.2f} x Pinocchio on one core")
+                f"{row['vs_pinocchio_per_core']:.2f} x Pinocchio on one core, "
+                f"{row['panda'] / row['without_computed_once']:.2f} x without computed_once")
         if "panda_all_devices" in row:
             row["vs_mujoco_all_cores"] = row["panda_all_devices"] / (mujoco * cores)
             row["vs_mujoco_threads"] = row["panda_all_devices"] / results["mujoco_threads_steps_per_s"]
