@@ -121,7 +121,8 @@ def computed_once(values, anchor):
     """`values` (arrays in nested lists or tuples) with the "computed_once" path (batched
     rollouts of a `KinematicTree`) each divided by a runtime one, `anchor * 0 + 1`; else as
     they are. x / 1 is x exactly (finite, infinite or NaN), and 0 * a + 1 is 1 for every
-    finite a (XLA folds no float x * 0): the values do not change.
+    finite a (XLA folds no float x * 0): the values do not change (a non-finite anchor, a
+    state that has already diverged, makes them NaN).
 
     Why: XLA's CPU backend copies a cheap producer into every loop that reads it. A URDF
     arm's mass-matrix entries and joint forces are the ends of long shared recursions, read
