@@ -20,9 +20,9 @@ on:
 | `tie_last_stage`       | every leaf's update reads the last stage (buffer assignment)       | `unrolled_erk.py` |
 | `scalar_tree`          | a `KinematicTree`'s recursive algorithms unrolled on scalars with  | `plants/`         |
 |                        | its geometry folded, not on 6x6 arrays (batched only)              |                   |
-| `computed_once`        | a `KinematicTree`'s D(q) and joint-force entries and its Cholesky  | `kernels.py`,     |
-|                        | substitutions each computed in one loop that its readers load,     | `plants/`         |
-|                        | not copied into every reader (batched only)                        |                   |
+| `computed_once`        | a `KinematicTree`'s joint transforms, D(q) and joint-force entries | `kernels.py`,     |
+|                        | and its Cholesky substitutions each computed in one loop that its  | `plants/`         |
+|                        | readers load, not copied into every reader (batched, 5+ joints)    |                   |
 | `lanes`                | a device's rows padded to whole vectors of `lanes` rows            | `tune/batch.py`   |
 | `chunk_rows`           | a device's rows evaluated in chunks of at most this many           | `tune/batch.py`   |
 | `unbatched_single_row` | a batch of one row evaluated without `vmap`                        | `tune/batch.py`   |
